@@ -1,16 +1,19 @@
 """The `larynx-sim` command line.
 
 Each subcommand lives in a small handler; bad input raises a LarynxSimError, which
-`main` turns into one line on stderr and exit code 2. This is the one module of
-`sim` that reaches into `analysis` (to format what it prints).
+`main` turns into one line on stderr and exit code 2. More subcommands live in
+sim/commands/, one module each, found at start-up. The command line (this module and
+sim/commands/) is the one part of `sim` that reaches into `analysis`.
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib
 from collections.abc import Sequence
 import json
 import os
+import pkgutil
 import sys
 
 # Offscreen rendering needs the GL backend chosen before mujoco is first imported.
@@ -18,17 +21,11 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 from models.design import load_design
 from models.errors import LarynxSimError
+from sim import commands
+from sim.cli_options import (add_anatomy_options, add_design_option, format_configuration, print_json,
+                             scene_description)
 
 EXIT_BAD_INPUT = 2
-
-
-def _add_design_option(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--design", metavar="FILE",
-                        help="sheath and fiber design, TOML in mm/deg (default: the paper's prototype)")
-
-
-def _print_json(document: dict) -> None:
-    print(json.dumps(document, indent=2, sort_keys=False))
 
 
 def cmd_kinematics(args: argparse.Namespace) -> int:
@@ -42,39 +39,10 @@ def cmd_kinematics(args: argparse.Namespace) -> int:
                                compare_sim=args.compare_sim)
     if args.json:
         report["versions"] = versions()
-        _print_json(report)
+        print_json(report)
     else:
         print(format_kinematics_report(report))
     return 0
-
-
-def _add_anatomy_options(parser: argparse.ArgumentParser, repeatable: bool = False) -> None:
-    parser.add_argument("--anatomy", metavar="ID_OR_PATH", action="append" if repeatable else "store",
-                        help="built-in phantom (phantom-1, phantom-2), a folder with anatomy.toml and "
-                             "tissue.stl, or a mesh file (STL/OBJ/PLY) with --entry-mm and --toward-mm")
-    parser.add_argument("--units", choices=["mm", "m"], help="units of the mesh (default: anatomy.toml, else mm)")
-    parser.add_argument("--entry-mm", metavar="X,Y,Z", help="endoscope tip position at zero advance, mesh frame [mm]")
-    parser.add_argument("--toward-mm", metavar="X,Y,Z", help="a point the endoscope looks toward [mm]")
-
-
-def scene_description(args: argparse.Namespace, anatomy: str, instrument: str, design):
-    """The SceneDescription the anatomy flags of `args` ask for, with a loaded design."""
-    from models.anatomy_io import parse_triplet_mm
-    from sim.scene_builder import SceneDescription
-
-    return SceneDescription(
-        anatomy=anatomy, instrument=instrument, units=args.units,
-        entry_mm=parse_triplet_mm(args.entry_mm, "--entry-mm") if args.entry_mm else None,
-        toward_mm=parse_triplet_mm(args.toward_mm, "--toward-mm") if args.toward_mm else None,
-        design=design)
-
-
-def format_configuration(q) -> str:
-    """q in edge units, e.g. `endoscope_curvature=0 1/m, ..., fiber_advance=-13 mm`."""
-    from sim.configuration import Q_EDGE_UNITS, Q_NAMES
-
-    return ", ".join(f"{name}={value * factor:.4g} {unit}"
-                     for name, value, (unit, factor) in zip(Q_NAMES, q, Q_EDGE_UNITS))
 
 
 def cmd_build(args: argparse.Namespace) -> int:
@@ -104,7 +72,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
     results = run_benchmarks(repeats=args.repeats, only=tuple(args.only or BENCHMARKS))
     machine = machine_description()
     if args.json:
-        _print_json({"machine": machine, "versions": versions(),
+        print_json({"machine": machine, "versions": versions(),
                      "results": [r.as_dict() for r in results]})
         return 0
     print(f"machine: {machine}")
@@ -187,7 +155,7 @@ def cmd_coverage(args: argparse.Namespace) -> int:
         shutil.rmtree(staging, ignore_errors=True)
 
     if args.json:
-        _print_json(document)
+        print_json(document)
     else:
         print(coverage_table(records))
         print(f"\nwrote {out}/ (coverage.json, coverage.csv, one .ply and .png per run)")
@@ -207,7 +175,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("kinematics", help="analytic bend curve of a design (Swaney model)",
                        description="Neutral axis, max bend, min bend radius and the bend curve "
                                    "of the sheath, from the Swaney et al. 2017 model.")
-    _add_design_option(p)
+    add_design_option(p)
     p.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
     p.add_argument("--compare-sim", action="store_true",
                    help="settle the MuJoCo sheath at every step and add phi_sim_deg, tip_error_mm")
@@ -221,8 +189,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--fiber", choices=["steerable", "traditional"], default="steerable",
                    help="instrument in the working channel (default steerable)")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
-    _add_anatomy_options(p)
-    _add_design_option(p)
+    add_anatomy_options(p)
+    add_design_option(p)
     p.set_defaults(handler=cmd_build)
 
     p = sub.add_parser("bench", help="time the hot paths on this machine",
@@ -238,7 +206,7 @@ def build_parser() -> argparse.ArgumentParser:
                        description="The paper's coverage protocol: RRT-sampled valid configurations, a "
                                    "laser cone from each fiber tip, the tissue reached within range that "
                                    "the endoscope camera also sees. Default: both fibers on both phantoms.")
-    _add_anatomy_options(p, repeatable=True)
+    add_anatomy_options(p, repeatable=True)
     p.add_argument("--fiber", action="append", choices=["traditional", "steerable"],
                    help="fiber to run (repeatable; default both)")
     p.add_argument("--configs", type=int, default=10_000, help="accepted configurations per run (default 10000)")
@@ -250,8 +218,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", metavar="DIR", help="output folder (default results/<timestamp>/)")
     p.add_argument("--json", action="store_true", help="print the JSON document instead of the table")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
-    _add_design_option(p)
+    add_design_option(p)
     p.set_defaults(handler=cmd_coverage)
+
+    for module in sorted(m.name for m in pkgutil.iter_modules(commands.__path__)):
+        importlib.import_module(f"sim.commands.{module}").register(sub)
     return parser
 
 

@@ -1,4 +1,5 @@
-"""Imports go analysis -> sim -> models, never back (sim/cli.py alone dispatches to analysis)."""
+"""Imports go analysis -> sim -> models, never back (the command line, sim/cli.py and
+sim/commands/, alone dispatches to analysis)."""
 
 import ast
 from pathlib import Path
@@ -7,7 +8,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 FORBIDDEN = {"models": {"sim", "analysis"}, "sim": {"analysis"}, "analysis": set()}
-EXEMPT = {"sim/cli.py"}
+EXEMPT = ("sim/cli.py", "sim/commands/")
 
 
 def _imported_packages(path: Path) -> set[str]:
@@ -23,11 +24,11 @@ def _imported_packages(path: Path) -> set[str]:
 
 @pytest.mark.parametrize("package", sorted(FORBIDDEN))
 def test_no_upward_imports(package):
-    files = sorted((ROOT / package).glob("*.py"))
+    files = sorted((ROOT / package).rglob("*.py"))
     assert files
     for path in files:
         rel = path.relative_to(ROOT).as_posix()
-        if rel in EXEMPT:
+        if rel.startswith(EXEMPT):
             continue
         bad = _imported_packages(path) & FORBIDDEN[package]
         assert not bad, f"{rel} imports {sorted(bad)}"

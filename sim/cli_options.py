@@ -1,0 +1,54 @@
+"""Options and helpers shared by the subcommands of `larynx-sim`."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+
+def add_design_option(parser: argparse.ArgumentParser) -> None:
+    """Add `--design FILE`; load it with models.design.load_design(args.design)."""
+    parser.add_argument("--design", metavar="FILE",
+                        help="sheath and fiber design, TOML in mm/deg (default: the paper's prototype)")
+
+
+def print_json(document: dict) -> None:
+    """Print one JSON document on stdout, indented, keys in insertion order."""
+    print(json.dumps(document, indent=2, sort_keys=False))
+
+
+def add_calibration_option(parser: argparse.ArgumentParser) -> None:
+    """Add `--calibration FILE`; load it with models.calibration.load_calibration."""
+    parser.add_argument("--calibration", metavar="FILE",
+                        help="measured tendon-to-angle calibration TOML (from `larynx-sim calibrate`); "
+                             "replaces the nominal map, pre-curvature included")
+
+
+def add_anatomy_options(parser: argparse.ArgumentParser, repeatable: bool = False) -> None:
+    """Add --anatomy, --units, --entry-mm, --toward-mm (see scene_description)."""
+    parser.add_argument("--anatomy", metavar="ID_OR_PATH", action="append" if repeatable else "store",
+                        help="built-in phantom (phantom-1, phantom-2), a folder with anatomy.toml and "
+                             "tissue.stl, or a mesh file (STL/OBJ/PLY) with --entry-mm and --toward-mm")
+    parser.add_argument("--units", choices=["mm", "m"], help="units of the mesh (default: anatomy.toml, else mm)")
+    parser.add_argument("--entry-mm", metavar="X,Y,Z", help="endoscope tip position at zero advance, mesh frame [mm]")
+    parser.add_argument("--toward-mm", metavar="X,Y,Z", help="a point the endoscope looks toward [mm]")
+
+
+def scene_description(args: argparse.Namespace, anatomy: str, instrument: str, design):
+    """The SceneDescription the anatomy flags of `args` ask for, with a loaded design."""
+    from models.anatomy_io import parse_triplet_mm
+    from sim.scene_builder import SceneDescription
+
+    return SceneDescription(
+        anatomy=anatomy, instrument=instrument, units=args.units,
+        entry_mm=parse_triplet_mm(args.entry_mm, "--entry-mm") if args.entry_mm else None,
+        toward_mm=parse_triplet_mm(args.toward_mm, "--toward-mm") if args.toward_mm else None,
+        design=design)
+
+
+def format_configuration(q) -> str:
+    """q in edge units, e.g. `endoscope_curvature=0 1/m, ..., fiber_advance=-13 mm`."""
+    from sim.configuration import Q_EDGE_UNITS, Q_NAMES
+
+    return ", ".join(f"{name}={value * factor:.4g} {unit}"
+                     for name, value, (unit, factor) in zip(Q_NAMES, q, Q_EDGE_UNITS))

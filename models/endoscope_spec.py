@@ -16,7 +16,7 @@ import math
 import mujoco
 
 from models.errors import ParameterError
-from models.mjcf_defaults import ENDOSCOPE_BIT, add_default_classes, new_spec
+from models.mjcf_defaults import COLLISION_GROUP, ENDOSCOPE_BIT, INSTRUMENT_BIT, add_default_classes, new_spec
 
 SCOPE_RGBA = [0.12, 0.12, 0.14, 1.0]
 
@@ -69,6 +69,9 @@ class EndoscopeDesign:
     def tip_face(self) -> float:
         """z of the tip face in the last bending body's frame [m]."""
         return self.segment_length / 2.0 + self.tip_length
+
+
+TIP_PROBE_RADIUS = 0.1e-3  # [m], small: a point test against the hulls
 
 
 def segment_name(index: int) -> str:
@@ -124,6 +127,12 @@ def build_endoscope_spec(design: EndoscopeDesign = EndoscopeDesign(), timestep: 
     tip.add_site(name="camera", pos=[-design.camera_offset, 0, design.tip_face], size=[0.3e-3, 0, 0], group=4)
     tip.add_site(name="channel_exit", pos=[design.channel_offset, 0, design.tip_face],
                  size=[design.channel_diameter / 2, 0, 0], group=4)
+    # Probes: the scope body is not checked against tissue, but its tip face (camera
+    # lens, channel exit) must be in the air; these points touch tissue hulls only.
+    for name, x in (("camera_probe", -design.camera_offset), ("channel_probe", design.channel_offset)):
+        tip.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[TIP_PROBE_RADIUS, 0, 0],
+                     pos=[x, 0, design.tip_face - TIP_PROBE_RADIUS], contype=INSTRUMENT_BIT, conaffinity=0,
+                     group=COLLISION_GROUP, density=0.0, rgba=[1, 0.5, 0, 0.6])
 
     _add_actuators(spec, design)
     return spec

@@ -81,14 +81,102 @@ def bench_collision_query(anatomy: str = "phantom-1", repeats: int = 2000, seed:
     return [_summary("collision_query", times, 100e-6, detail)]
 
 
-BENCHMARKS = ("settle", "collision")
+def _sampled(anatomy: str, instrument: str, configs: int, seed: int = 0):
+    from sim.sampler import sample_configurations
+    from sim.scene_builder import SceneDescription, build
+
+    built = build(SceneDescription(anatomy=anatomy, instrument=instrument))
+    return built, sample_configurations(built, configs, seed=seed)
 
 
-def run_benchmarks(repeats: int = 200, only: tuple[str, ...] = BENCHMARKS) -> list[BenchResult]:
-    """The benchmarks named in `only`, paper design."""
+def bench_ray_stage(anatomy: str = "phantom-1", configs: int = 500, repeats: int = 3,
+                    seed: int = 0) -> list[BenchResult]:
+    """Throughput of the coverage ray stage (laser shots + camera occlusion rays,
+    1000 rays per configuration, 40 deg, 3 mm) next to raw Embree on the same rays:
+    the two `scene.run` calls alone on pre-built float32 arrays."""
+    from sim.coverage import CoverageParams
+    from sim.ray_stage import cast_coverage
+    from sim.rays import EmbreeRayEngine
+
+    params = CoverageParams()
+    built, samples = _sampled(anatomy, "steerable", configs, seed)
+    engine = EmbreeRayEngine(built.anatomy.scored)
+    endoscope = built.description.endoscope
+    recorded = []  # the stage's Embree calls, to replay raw
+    first_hits, first_faces = engine.first_hits_local, engine.first_faces_local
+
+    def record_hits(o, d, r):
+        recorded.append(("hits", np.ascontiguousarray(o, np.float32), np.asarray(d, np.float32),
+                         np.full(len(o), r, np.float32)))
+        return first_hits(o, d, r)
+
+    def record_faces(o, d, r):
+        recorded.append(("faces", np.ascontiguousarray(o, np.float32), np.asarray(d, np.float32),
+                         np.asarray(r, np.float32)))
+        return first_faces(o, d, r)
+
+    def stage(record: bool = False):
+        if record:
+            engine.first_hits_local, engine.first_faces_local = record_hits, record_faces
+        try:
+            return cast_coverage(engine, samples.tip_poses, samples.camera_poses, params.rays,
+                                 params.divergence / 2.0, params.laser_range, endoscope,
+                                 np.random.default_rng(seed))
+        finally:
+            engine.first_hits_local, engine.first_faces_local = first_hits, first_faces
+
+    result = stage(record=True)
+    stage_times, raw_times = [], []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        stage()
+        stage_times.append(time.perf_counter() - start)
+        start = time.perf_counter()
+        for kind, o, d, r in recorded:
+            engine._scene.run(o, d, dists=r, output=1 if kind == "hits" else None)
+        raw_times.append(time.perf_counter() - start)
+    rays = result.laser_rays + result.camera_rays
+    stage_s, raw_s = statistics.median(stage_times), statistics.median(raw_times)
+    detail = (f"{anatomy}, {configs} steerable configurations: {result.laser_rays} laser + "
+              f"{result.camera_rays} camera rays; {rays / stage_s / 1e6:.2f} Mrays/s, raw Embree "
+              f"{rays / raw_s / 1e6:.2f} Mrays/s: {raw_s / stage_s:.2f} of raw (target >= 0.7)")
+    return [_summary("ray_stage_per_config", [t / configs for t in stage_times], None, detail),
+            _summary("raw_embree_per_config", [t / configs for t in raw_times], None, detail)]
+
+
+def bench_protocol(anatomy: str = "phantom-1", instrument: str = "steerable", configs: int = 10_000,
+                   rays: int = 1_000) -> list[BenchResult]:
+    """Wall time of one full coverage run (scene with cached hulls, RRT sampling, ray
+    stage) in this process, one core."""
+    from sim.coverage import CoverageJob, CoverageParams, run_coverage
+    from sim.scene_builder import SceneDescription
+
+    job = CoverageJob(SceneDescription(anatomy=anatomy, instrument=instrument),
+                      CoverageParams(configs=configs, rays=rays))
+    run_coverage(CoverageJob(job.description, CoverageParams(configs=10, rays=10)))  # hulls cached, imports
+    start = time.perf_counter()
+    run = run_coverage(job)
+    wall = time.perf_counter() - start
+    t = run.timings
+    detail = (f"{anatomy}, {instrument}, {configs} configurations x {rays} rays: scene {t['scene_s']:.2f} s, "
+              f"sampling {t['sampling_s']:.2f} s, rays {t['rays_s']:.2f} s (target <= 30 s)")
+    return [_summary("coverage_full_protocol", [wall], 30.0, detail)]
+
+
+BENCHMARKS = ("settle", "collision", "rays", "protocol")
+
+
+def run_benchmarks(repeats: int = 200, only: tuple[str, ...] = BENCHMARKS,
+                   anatomy: str = "phantom-1") -> list[BenchResult]:
+    """The benchmarks named in `only`, paper design; `anatomy` for the collision, ray
+    stage and full-protocol figures."""
     results = []
     if "settle" in only:
         results += bench_settle(Design(), repeats=repeats)
     if "collision" in only:
-        results += bench_collision_query(repeats=10 * repeats)
+        results += bench_collision_query(anatomy, repeats=10 * repeats)
+    if "rays" in only:
+        results += bench_ray_stage(anatomy)
+    if "protocol" in only:
+        results += bench_protocol(anatomy)
     return results

@@ -22,8 +22,8 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 from models.design import load_design
 from models.errors import LarynxSimError
 from sim import commands
-from sim.cli_options import (add_anatomy_options, add_design_option, format_configuration, print_json,
-                             scene_description)
+from sim.cli_options import (add_anatomy_options, add_calibration_option, add_design_option, format_configuration,
+                             print_json, scene_description)
 
 EXIT_BAD_INPUT = 2
 
@@ -63,13 +63,19 @@ def cmd_build(args: argparse.Namespace) -> int:
     return 0
 
 
+def _duration(seconds: float) -> str:
+    """A time in us below 0.1 s, else in s, right-aligned."""
+    return f"{seconds * 1e6:9.1f} us" if seconds < 0.1 else f"{seconds:10.2f} s"
+
+
 def cmd_bench(args: argparse.Namespace) -> int:
     from sim.bench import BENCHMARKS, run_benchmarks
     from sim.machine import machine_description, versions
 
     if args.repeats < 1:
         raise LarynxSimError(f"--repeats {args.repeats} is not allowed: must be >= 1")
-    results = run_benchmarks(repeats=args.repeats, only=tuple(args.only or BENCHMARKS))
+    results = run_benchmarks(repeats=args.repeats, only=tuple(args.only or BENCHMARKS),
+                             anatomy=args.anatomy or "phantom-1")
     machine = machine_description()
     if args.json:
         print_json({"machine": machine, "versions": versions(),
@@ -78,9 +84,9 @@ def cmd_bench(args: argparse.Namespace) -> int:
     print(f"machine: {machine}")
     print(f"mujoco {versions()['mujoco']}")
     for r in results:
-        target = f"  (target <= {r.target_s * 1e6:g} us)" if r.target_s is not None else ""
-        print(f"{r.name:24s} median {r.median_s * 1e6:9.1f} us   p90 {r.p90_s * 1e6:9.1f} us   "
-              f"x{r.repeats}{target}\n{'':24s} {r.detail}")
+        print(f"{r.name:24s} median {_duration(r.median_s)}   p90 {_duration(r.p90_s)}   x{r.repeats}"
+              f"{f'  (target <= {_duration(r.target_s).strip()})' if r.target_s is not None else ''}"
+              f"\n{'':24s} {r.detail}")
     return 0
 
 
@@ -107,12 +113,18 @@ def cmd_coverage(args: argparse.Namespace) -> int:
     from sim.scene_builder import load_scene_anatomy
 
     params = CoverageParams(configs=args.configs, rays=args.rays, divergence=math.radians(args.divergence_deg),
-                            laser_range=args.laser_range_mm * 1e-3, seed=args.seed)
+                            laser_range=args.laser_range_mm * 1e-3, seed=args.seed, camera_check=args.camera_check)
     if args.workers is not None and args.workers < 1:
         raise LarynxSimError(f"--workers {args.workers} is not allowed: must be >= 1")
     anatomies = args.anatomy or ["phantom-1", "phantom-2"]
     fibers = args.fiber or ["traditional", "steerable"]
     design = load_design(args.design)
+    calibration = None
+    if args.calibration:
+        from models.calibration import load_calibration
+
+        calibration = load_calibration(args.calibration)
+        design = calibration.apply(design)  # its pre-curvature; the gain only rescales the tendon axis
     jobs = [CoverageJob(scene_description(args, a, f, design), params) for a in anatomies for f in fibers]
     workers = args.workers or min(len(jobs), os.cpu_count() or 1)
     out = Path(args.out or Path("results") / datetime.datetime.now().strftime("%Y%m%d-%H%M%S"))
@@ -134,7 +146,12 @@ def cmd_coverage(args: argparse.Namespace) -> int:
         areas = coverage_areas(anatomy.scored, run.covered, anatomy.scored_regions, anatomy.region_names)
         records.append(run_record(run, areas))
         maps.append((anatomy, run))
-    document = {"runs": records, "parameters": _coverage_parameters(args, params, design), "versions": versions()}
+    parameters = _coverage_parameters(args, params, design)
+    if calibration is not None:
+        parameters["calibration"] = {"file": str(args.calibration),
+                                     "slope_deg_per_mm": math.degrees(calibration.slope) * 1e-3,
+                                     "intercept_deg": math.degrees(calibration.intercept)}
+    document = {"runs": records, "parameters": parameters, "versions": versions()}
 
     out.parent.mkdir(parents=True, exist_ok=True)
     staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
@@ -197,8 +214,11 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Benchmarks, each printed with the machine's CPU model.")
     p.add_argument("--repeats", type=int, default=200,
                    help="runs per figure (default 200; collision queries run 10x as many)")
-    p.add_argument("--only", action="append", choices=["settle", "collision"],
-                   help="run only this benchmark (repeatable)")
+    p.add_argument("--only", action="append", choices=["settle", "collision", "rays", "protocol"],
+                   help="run only this benchmark (repeatable; default all)")
+    p.add_argument("--anatomy", metavar="ID_OR_PATH",
+                   help="anatomy of the collision, ray-stage and full-protocol figures (default phantom-1; "
+                        "a scan folder, e.g. ../shared/data/larynx/larynx3_c1, for real-anatomy figures)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(handler=cmd_bench)
 
@@ -214,11 +234,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--divergence-deg", type=float, default=40.0, help="full beam divergence [deg] (default 40)")
     p.add_argument("--laser-range-mm", type=float, default=3.0, help="laser range [mm] (default 3)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--camera-check", choices=["rays", "render"], default="rays",
+                   help="how the camera's view of each laser hit is decided: occlusion rays (default), or "
+                        "an offscreen depth render of the endoscope camera (slower, for validation)")
     p.add_argument("--workers", type=int, help="processes (default: one per run, at most one per core)")
     p.add_argument("--out", metavar="DIR", help="output folder (default results/<timestamp>/)")
     p.add_argument("--json", action="store_true", help="print the JSON document instead of the table")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     add_design_option(p)
+    add_calibration_option(p)
     p.set_defaults(handler=cmd_coverage)
 
     for module in sorted(m.name for m in pkgutil.iter_modules(commands.__path__)):

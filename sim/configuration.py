@@ -83,12 +83,14 @@ def configuration_box(instrument: str, design: Design = Design(),
 class ConfigurationQuery:
     """Answer for one q: fiber-tip pose (z along the beam) and camera pose (z along the
     viewing direction, x as the image's x), 4x4 in the world frame [m], and whether
-    the instrument touches the tissue (the endoscope is not checked, see
-    models.mjcf_defaults)."""
+    the instrument touches the tissue (the endoscope body is not checked, see
+    models.mjcf_defaults), and whether the scope's tip face (camera or channel exit
+    probe) is inside the tissue."""
 
     tip_pose: np.ndarray
     camera_pose: np.ndarray
     collides: bool
+    scope_in_tissue: bool = False
 
 
 def _pose(pos: np.ndarray, mat: np.ndarray) -> np.ndarray:
@@ -115,6 +117,9 @@ class SceneConfigurator:
         self._exit = model.site("endoscope/channel_exit").id
         bodies = [model.body(model.geom_bodyid[g]).name for g in range(model.ngeom)]
         self._is_instrument = np.array([name.startswith("instrument/") for name in bodies])
+        self._is_probe = np.zeros(model.ngeom, dtype=bool)
+        for name in ("endoscope/camera_probe", "endoscope/channel_probe"):
+            self._is_probe[model.geom(name).id] = True
         self._qpos = model.qpos0.copy()
         self._kin = None
         if instrument == "steerable":
@@ -150,23 +155,33 @@ class SceneConfigurator:
         data.qpos[:] = self.qpos(q)
         mujoco.mj_kinematics(self.model, data)
 
-    def collides(self, data: mujoco.MjData) -> bool:
-        """Whether the instrument touches the tissue hulls (after `apply`). Contacts of
-        instrument geoms whose centre is still inside the working channel (behind its
-        exit) do not count: the endoscope around them is not checked against tissue."""
+    def contacts(self, data: mujoco.MjData) -> tuple[bool, bool]:
+        """(instrument touches tissue, scope tip face in tissue) after `apply`.
+
+        Contacts of instrument geoms whose centre is still inside the working channel
+        (behind its exit) do not count: the endoscope around them is not checked."""
         mujoco.mj_collision(self.model, data)
         if data.ncon == 0:
-            return False
+            return False, False
         geoms = data.contact.geom[:data.ncon]
-        mine = np.where(self._is_instrument[geoms[:, 0]], geoms[:, 0], geoms[:, 1])
+        probe = self._is_probe[geoms].any(axis=1)
+        instrument = self._is_instrument[geoms].any(axis=1) & ~probe
+        if not instrument.any():
+            return False, bool(probe.any())
+        pairs = geoms[instrument]
+        mine = np.where(self._is_instrument[pairs[:, 0]], pairs[:, 0], pairs[:, 1])
         exit_z = data.site_xmat[self._exit].reshape(3, 3)[:, 2]
         beyond_exit = (data.geom_xpos[mine] - data.site_xpos[self._exit]) @ exit_z
-        return bool((beyond_exit > 0.0).any())
+        return bool((beyond_exit > 0.0).any()), bool(probe.any())
+
+    def collides(self, data: mujoco.MjData) -> bool:
+        """Whether the instrument out of the channel touches the tissue hulls (after `apply`)."""
+        return self.contacts(data)[0]
 
     def query(self, data: mujoco.MjData, q) -> ConfigurationQuery:
         """Tip pose, camera pose and collision for configuration q."""
         self.apply(data, q)
-        collides = self.collides(data)
+        collides, scope_in_tissue = self.contacts(data)
         return ConfigurationQuery(tip_pose=_pose(data.site_xpos[self._tip], data.site_xmat[self._tip]),
                                   camera_pose=_pose(data.site_xpos[self._camera], data.site_xmat[self._camera]),
-                                  collides=collides)
+                                  collides=collides, scope_in_tissue=scope_in_tissue)

@@ -15,11 +15,11 @@ import time
 import numpy as np
 
 from models.errors import ParameterError
-from sim.laser import beam_rays
-from sim.rays import BACKENDS, make_ray_engine, visible_from
+from sim.ray_stage import cast_coverage
+from sim.rays import BACKENDS, make_ray_engine
 from sim.scene_builder import SceneDescription, build
 
-CAMERA_CHECKS = ("rays",)  # "render" (depth-image cross-check) is not built yet
+CAMERA_CHECKS = ("rays", "render")  # occlusion rays; depth renders (slower, for validation)
 
 
 @dataclass(frozen=True)
@@ -93,24 +93,21 @@ def run_coverage(job: CoverageJob, progress=None) -> CoverageRun:
     sample_s = time.perf_counter() - start
 
     start = time.perf_counter()
-    scored = built.anatomy.scored
-    engine = make_ray_engine(scored, params.backend)
-    endoscope = job.description.endoscope
-    faces = len(scored.faces)
-    hits = np.zeros(faces, dtype=np.int64)
-    seen_hits = np.zeros(faces, dtype=np.int64)
+    engine = make_ray_engine(built.anatomy.scored, params.backend)
     rng = np.random.default_rng(np.random.SeedSequence([params.seed, 1]))
-    for tip, camera in zip(samples.tip_poses, samples.camera_poses):
-        origins, directions = beam_rays(tip, params.rays, params.divergence / 2.0, rng)
-        reached = engine.first_hits(origins, directions, params.laser_range)
-        ok = reached.hit
-        if not ok.any():
-            continue
-        face, point = reached.face[ok], reached.point[ok]
-        np.add.at(hits, face, 1)
-        seen = visible_from(engine, camera[:3, 3], point, face, camera[:3, 2], endoscope.camera_fov,
-                            endoscope.camera_near, endoscope.camera_far)
-        np.add.at(seen_hits, face[seen], 1)
+    endoscope = job.description.endoscope
+    check = None
+    if params.camera_check == "render":
+        from sim.depth_check import DepthCameraCheck
+
+        check = DepthCameraCheck(built.anatomy.scored, samples.camera_poses, endoscope)
+    try:
+        stage = cast_coverage(engine, samples.tip_poses, samples.camera_poses, params.rays,
+                              params.divergence / 2.0, params.laser_range, endoscope, rng, camera_check=check)
+    finally:
+        if check is not None:
+            check.close()
+    hits, seen_hits = stage.hits, stage.seen_hits
     rays_s = time.perf_counter() - start
     return CoverageRun(job=job, anatomy_name=built.anatomy.name, hits=hits, seen_hits=seen_hits, q=samples.q,
                        rejections=dict(samples.rejections),

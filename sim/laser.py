@@ -15,7 +15,7 @@ from models.errors import ParameterError
 
 
 def laser_directions(n_rays: int, half_angle: float, rng: np.random.Generator) -> np.ndarray:
-    """(n_rays, 3) unit vectors uniform over the cap of `half_angle` [rad] around +z."""
+    """(n_rays, 3) float32 unit vectors uniform over the cap of `half_angle` [rad] around +z."""
     if isinstance(n_rays, bool) or not isinstance(n_rays, (int, np.integer)) or n_rays < 0:
         raise ParameterError(f"n_rays must be a non-negative integer, got {n_rays!r}")
     half_angle = float(half_angle)
@@ -23,11 +23,17 @@ def laser_directions(n_rays: int, half_angle: float, rng: np.random.Generator) -
         raise ParameterError(f"half_angle must be in [0, pi] rad, got {half_angle!r}")
     if not isinstance(rng, np.random.Generator):
         raise ParameterError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
-    u = rng.random((int(n_rays), 2))
-    cos_t = 1.0 - u[:, 0] * (1.0 - np.cos(half_angle))
+    # float32 throughout: the ray engines cast in float32 anyway, and it halves the cost.
+    u = rng.random((int(n_rays), 2), dtype=np.float32)
+    out = np.empty((int(n_rays), 3), dtype=np.float32)
+    cos_t = out[:, 2]
+    np.multiply(u[:, 0], np.float32(1.0 - np.cos(half_angle)), out=cos_t)
+    np.subtract(np.float32(1.0), cos_t, out=cos_t)
     sin_t = np.sqrt(np.clip(1.0 - cos_t * cos_t, 0.0, 1.0))
-    phi = 2.0 * np.pi * u[:, 1]
-    return np.stack([sin_t * np.cos(phi), sin_t * np.sin(phi), cos_t], axis=1)
+    phi = np.float32(2.0 * np.pi) * u[:, 1]
+    np.multiply(sin_t, np.cos(phi), out=out[:, 0])
+    np.multiply(sin_t, np.sin(phi), out=out[:, 1])
+    return out
 
 
 def _check_pose(pose: np.ndarray) -> np.ndarray:

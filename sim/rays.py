@@ -168,6 +168,31 @@ class EmbreeRayEngine:
         t_backend = out["tfar"].astype(np.float64) / _MM_PER_M
         return _result(self._faces, o, d, out["primID"], t_backend, max_distance)
 
+    # Embree's own frame, for the coverage hot path (sim.ray_stage): float32 millimetres
+    # relative to the mesh's bounding-box centre; inputs are trusted (no checks).
+    def to_local(self, points: np.ndarray) -> np.ndarray:
+        """World points [m] -> Embree frame (float32 mm)."""
+        return ((np.asarray(points, dtype=np.float64) - self._centre) * _MM_PER_M).astype(np.float32)
+
+    def from_local(self, points: np.ndarray) -> np.ndarray:
+        """Embree frame (float32 mm) -> world points [m]."""
+        return np.asarray(points, dtype=np.float64) / _MM_PER_M + self._centre
+
+    def first_hits_local(self, origins: np.ndarray, directions: np.ndarray,
+                         max_distance_mm: float) -> tuple[np.ndarray, np.ndarray]:
+        """First face (-1: none) within `max_distance_mm` and its distance [mm] (float32),
+        origins in the Embree frame, unit directions."""
+        out = self._scene.run(origins, np.asarray(directions, dtype=np.float32),
+                              dists=np.full(len(origins), max_distance_mm, dtype=np.float32), output=1)
+        return out["primID"], out["tfar"]
+
+    def first_faces_local(self, origins: np.ndarray, directions: np.ndarray,
+                          max_distances_mm: np.ndarray) -> np.ndarray:
+        """First face (-1: none) before each ray's own distance [mm], Embree frame."""
+        return self._scene.run(np.ascontiguousarray(origins, dtype=np.float32),
+                               np.asarray(directions, dtype=np.float32),
+                               dists=np.asarray(max_distances_mm, dtype=np.float32))
+
 
 class MujocoRayEngine:
     """MuJoCo ``mj_multiRay`` first-hit queries on one static mesh geom.

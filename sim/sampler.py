@@ -8,6 +8,8 @@ joins the tree and is recorded.
 
 Valid (`TipValidity`), checked in this order, the first failure naming the rejection:
 1. "collision": the instrument touches no tissue hull (`ConfigurationQuery.collides`);
+   "scope_in_tissue": the scope's tip face (camera, channel exit) is in the air (the
+   scope body itself is not checked, as in the lab's protocol);
 2. "out_of_view": the fiber tip lies inside the camera's circular view cone
    (half-angle fov / 2 around the camera pose's z) and near <= distance <= far;
 3. "out_of_bounds": the tip lies inside the tissue's axis-aligned bounds;
@@ -28,9 +30,11 @@ from models.errors import LarynxSimError, ParameterError
 from sim.configuration import ConfigurationQuery
 from sim.rays import RayEngine, make_ray_engine
 
-REJECTION_REASONS = ("collision", "out_of_view", "out_of_bounds", "hidden", "duplicate")
+REJECTION_REASONS = ("collision", "scope_in_tissue", "out_of_view", "out_of_bounds", "hidden", "duplicate")
 _BLOCK = 4096  # random points drawn per call of the generator
 _ZERO_STEP = 1.0e-12  # normalised distance below which a step is a duplicate
+_DOMAIN_RATE = 0.1  # growth / shrink factor of a boundary node's domain (Jaillet et al. 2005)
+_DRAWS_PER_ATTEMPT = 200  # draws outside every domain allowed per allowed attempt
 
 
 @dataclass(frozen=True)
@@ -75,6 +79,8 @@ class TipValidity:
         """None if valid, else the first failed check's rejection reason."""
         if query.collides:
             return "collision"
+        if query.scope_in_tissue:
+            return "scope_in_tissue"
         camera, view = query.camera_pose[:3, 3], query.camera_pose[:3, 2]
         tip = query.tip_pose[:3, 3]
         v = tip - camera
@@ -95,7 +101,8 @@ class TipValidity:
 def sample_configurations(built, n_configs: int, seed: int, step: float = 0.06,
                           max_attempts: int | None = None,
                           progress: Callable[[int], None] | None = None,
-                          validity: TipValidity | None = None) -> SampledConfigurations:
+                          validity: TipValidity | None = None, domain: float = 2.0,
+                          local: float = 0.1) -> SampledConfigurations:
     """RRT from `built.start_configuration` until `n_configs` configurations are
     accepted (the start, which must be valid, is the first).
 
@@ -142,17 +149,28 @@ def sample_configurations(built, n_configs: int, seed: int, step: float = 0.06,
     rng = np.random.default_rng(seed)
     lower, span = box.lower, box.upper - box.lower
     u_full = np.zeros(6)
-    draws, d = rng.random((_BLOCK, k)), 0
-    while accepted < n_configs and attempts < max_attempts:
+    radius = np.full(n_configs, np.inf)  # dynamic domain of each node (normalised)
+    boundary, smallest = domain * step, step
+    outside, max_draws = 0, _DRAWS_PER_ATTEMPT * max_attempts
+    d = _BLOCK
+    while accepted < n_configs and attempts < max_attempts and outside < max_draws:
         if d == _BLOCK:
-            draws, d = rng.random((_BLOCK, k)), 0
-        target = draws[d]
+            draws, is_local, picks, d = rng.random((_BLOCK, k)), rng.random(_BLOCK) < local, rng.random(_BLOCK), 0
+            offsets = rng.normal(0.0, step, (_BLOCK, k))
+        if is_local[d]:  # near a node drawn uniformly from the tree
+            target = np.clip(nodes[int(picks[d] * accepted)] + offsets[d], 0.0, 1.0)
+        else:
+            target = draws[d]
         d += 1
-        attempts += 1
-        nearest = int(np.argmin(sq_norms[:accepted] - 2.0 * (nodes[:accepted] @ target)))
+        sq = sq_norms[:accepted] - 2.0 * (nodes[:accepted] @ target)
+        nearest = int(np.argmin(sq))
         base = nodes[nearest]
         delta = target - base
         dist = float(np.sqrt(delta @ delta))
+        if dist > radius[nearest] and not is_local[d - 1]:
+            outside += 1
+            continue
+        attempts += 1
         if dist < _ZERO_STEP:
             rejections["duplicate"] += 1
             continue
@@ -163,7 +181,11 @@ def sample_configurations(built, n_configs: int, seed: int, step: float = 0.06,
         why = validity.reason(query)
         if why is not None:
             rejections[why] += 1
+            r = radius[nearest]
+            radius[nearest] = boundary if np.isinf(r) else max(smallest, r * (1.0 - _DOMAIN_RATE))
             continue
+        if np.isfinite(radius[nearest]):
+            radius[nearest] *= 1.0 + _DOMAIN_RATE
         accept(accepted, q, u_free, query)
         accepted += 1
 

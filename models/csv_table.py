@@ -1,0 +1,98 @@
+"""Reading the small input tables of the bench and phantom experiments (CSV, mm/deg).
+
+A table has a header row naming its columns; every name must be one the caller allows,
+the required ones must be there, and every cell of a numeric column must be a finite
+number. Errors name the file, the data row (1 = first row under the header), its line
+in the file and the offending value, as one line.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from models.errors import InputFileError, ParameterError
+
+
+@dataclass(frozen=True)
+class CsvTable:
+    """The cells of a table as text: `columns` in file order; `rows` one dict per data
+    row; `lines` each row's line number in the file; `source` the path as given."""
+
+    source: str
+    columns: tuple[str, ...]
+    rows: tuple[dict[str, str], ...]
+    lines: tuple[int, ...]
+
+    def where(self, index: int) -> str:
+        """`FILE: row R (line L)` for data row `index` (0-based)."""
+        return f"{self.source}: row {index + 1} (line {self.lines[index]})"
+
+    def numbers(self, column: str) -> np.ndarray:
+        """A column as float64 (n,); every cell must be a finite number."""
+        out = np.empty(len(self.rows))
+        for i, row in enumerate(self.rows):
+            text = row[column]
+            try:
+                value = float(text)
+            except ValueError:
+                raise ParameterError(f"{self.where(i)}: {column} = {text!r} is not a number") from None
+            if not math.isfinite(value):
+                raise ParameterError(f"{self.where(i)}: {column} = {text!r} is not allowed: must be finite")
+            out[i] = value
+        return out
+
+    def has(self, column: str) -> bool:
+        return column in self.columns
+
+
+def read_csv_table(path: str | Path, required: Sequence[str], optional: Sequence[str] = (),
+                   what: str = "table") -> CsvTable:
+    """Read a CSV file whose header holds all `required` and only allowed columns.
+
+    Cells are stripped of surrounding spaces; an empty cell is an error; a file with
+    no data row is an error."""
+    source = str(path)
+    try:
+        text = Path(path).read_text(encoding="utf-8-sig")
+    except FileNotFoundError:
+        raise InputFileError(f"{what} {source!r} does not exist") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputFileError(f"{what} {source!r} cannot be read ({exc})") from None
+    reader = csv.reader(text.splitlines())
+    header = next(reader, None)
+    if header is None or not any(cell.strip() for cell in header):
+        raise InputFileError(f"{what} {source!r} is empty: needs a header row with {', '.join(required)}")
+    columns = tuple(cell.strip() for cell in header)
+    allowed = tuple(required) + tuple(optional)
+    unknown = [c for c in columns if c not in allowed]
+    if unknown:
+        raise ParameterError(f"{source}: unknown column {unknown[0]!r}; allowed: {', '.join(allowed)}")
+    if len(set(columns)) != len(columns):
+        raise ParameterError(f"{source}: a column appears twice in the header {', '.join(columns)}")
+    missing = [c for c in required if c not in columns]
+    if missing:
+        raise ParameterError(f"{source}: missing column {missing[0]!r} (header has {', '.join(columns)}; "
+                             f"needs {', '.join(required)})")
+    rows, lines = [], []
+    for cells in reader:
+        if not any(cell.strip() for cell in cells):
+            continue  # blank line
+        line = reader.line_num
+        where = f"{source}: row {len(rows) + 1} (line {line})"
+        if len(cells) != len(columns):
+            raise ParameterError(f"{where}: has {len(cells)} cells, the header has {len(columns)}")
+        row = {c: cell.strip() for c, cell in zip(columns, cells)}
+        empty = [c for c in columns if row[c] == ""]
+        if empty:
+            raise ParameterError(f"{where}: {empty[0]} is empty")
+        rows.append(row)
+        lines.append(line)
+    if not rows:
+        raise ParameterError(f"{source}: no data rows under the header")
+    return CsvTable(source=source, columns=columns, rows=tuple(rows), lines=tuple(lines))

@@ -1,0 +1,50 @@
+"""`larynx-sim calibrate`: fit the bench measurements and write a calibration."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+from sim.cli_options import add_design_option, print_json
+
+
+def cmd_calibrate(args: argparse.Namespace) -> int:
+    from analysis.calibration_fit import (
+        calibration_plot_png,
+        calibration_report,
+        format_calibration_report,
+        read_measurements,
+    )
+    from models.design import load_design
+    from sim.machine import versions
+    from sim.output_folder import check_output, default_output, staged_output
+
+    out = check_output(args.out or default_output("calibration"))
+    design = load_design(args.design)
+    report, calibration = calibration_report(read_measurements(args.measurements, design), design)
+    document = dict(report, versions=versions())
+    with staged_output(out) as staging:
+        (staging / "calibration.toml").write_text(calibration.to_toml(), encoding="utf-8")
+        (staging / "calibration.json").write_text(json.dumps(document, indent=2) + "\n", encoding="utf-8")
+        (staging / "calibration.png").write_bytes(calibration_plot_png(report, design))
+    if args.json:
+        print_json(document)
+    else:
+        print(format_calibration_report(report))
+        print(f"\nwrote {out}/ (calibration.toml, calibration.json, calibration.png); use it with "
+              f"--calibration {out / 'calibration.toml'}")
+    return 0
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "calibrate", help="fit measured bending angles to tendon displacement",
+        description="Least-squares fit phi = a dl + b over every row of MEASUREMENTS.csv (columns "
+                    "trial,dl_mm,phi_deg); per-displacement mean and std over trials beside the nominal "
+                    "simulator (analytic and MuJoCo). Writes calibration.toml (slope -> tendon gain, "
+                    "intercept -> pre-curvature), calibration.json and calibration.png to DIR.")
+    p.add_argument("measurements", metavar="MEASUREMENTS.csv", help="bench table: trial,dl_mm,phi_deg")
+    p.add_argument("--out", metavar="DIR", help="output folder (default results/calibration-<timestamp>/)")
+    p.add_argument("--json", action="store_true", help="print the JSON document instead of the table")
+    add_design_option(p)
+    p.set_defaults(handler=cmd_calibrate)

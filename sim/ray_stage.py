@@ -1,0 +1,120 @@
+"""The coverage ray stage: a laser shot from every sampled tip, and the camera check of
+each hit (paper section IV).
+
+Per configuration, `rays` directions uniform over the beam's spherical cap leave the
+fiber tip; the first face each one hits within the laser range is reached, and counts
+as seen when the endoscope camera of the same configuration sees that hit point
+(`camera_check`: "rays", occlusion rays as in sim.rays.visible_from, or "render", a
+depth render, see sim.depth_check).
+
+Configurations are processed in batches so that each backend call gets tens of
+thousands of rays. With the Embree backend the stage talks to Embree in its own
+float32 millimetre frame and skips the float64 re-intersection that
+`RayEngine.first_hits` adds (the range cut is then decided in float32, about 1e-6 mm),
+which keeps it close to raw Embree speed; other backends go through `first_hits`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+import math
+from typing import Callable
+
+import numpy as np
+
+from models.endoscope_spec import EndoscopeDesign
+from sim.laser import laser_directions
+from sim.rays import EmbreeRayEngine, RayEngine, visible_from
+
+BATCH = 32  # configurations per backend call
+
+
+@dataclass
+class RayStageResult:
+    """Per scored face: laser hits within range, and of those the ones the camera sees;
+    ray counts (laser and camera-check rays)."""
+
+    hits: np.ndarray
+    seen_hits: np.ndarray
+    laser_rays: int
+    camera_rays: int
+
+
+# A camera check answers, for hits of one configuration, which ones the camera sees:
+# (configuration index, points [m] (n, 3), faces (n,)) -> (n,) bool.
+CameraCheck = Callable[[int, np.ndarray, np.ndarray], np.ndarray]
+
+
+def _embree_visible(engine: EmbreeRayEngine, cameras_local: np.ndarray, views: np.ndarray,
+                    points_local: np.ndarray, faces: np.ndarray, endoscope: EndoscopeDesign,
+                    eps_mm: float = 1e-3) -> tuple[np.ndarray, int]:
+    """visible_from in Embree's frame (mm, float32), one camera per point: in the view
+    cone and range, and the occlusion ray from the camera meets nothing before the
+    point but the point's own face. Returns (seen, occlusion rays cast)."""
+    v = points_local - cameras_local
+    dist = np.sqrt(np.einsum("ij,ij->i", v, v))
+    cos_angle = np.einsum("ij,ij->i", v, views) / np.where(dist > 0.0, dist, 1.0)
+    seen = ((dist >= endoscope.camera_near * 1e3) & (dist <= endoscope.camera_far * 1e3)
+            & (cos_angle >= math.cos(0.5 * endoscope.camera_fov)))
+    idx = np.flatnonzero(seen)
+    if len(idx):
+        first = engine.first_faces_local(cameras_local[idx], v[idx] / dist[idx, None], dist[idx] - eps_mm)
+        seen[idx] = (first == -1) | (first == faces[idx])
+    return seen, len(idx)
+
+
+def cast_coverage(engine: RayEngine, tip_poses: np.ndarray, camera_poses: np.ndarray, rays: int,
+                  half_angle: float, laser_range: float, endoscope: EndoscopeDesign,
+                  rng: np.random.Generator, camera_check: CameraCheck | None = None) -> RayStageResult:
+    """Laser hits and camera-seen hits per face of `engine.mesh` over all configurations.
+
+    tip_poses, camera_poses: (N, 4, 4) world [m]; rays per configuration; half_angle
+    [rad] of the beam cone; laser_range [m]; camera_check: None for occlusion rays on
+    `engine`, else a CameraCheck. Same rng state -> same result.
+    """
+    faces = len(engine.mesh.faces)
+    hits = np.zeros(faces, dtype=np.int64)
+    seen_hits = np.zeros(faces, dtype=np.int64)
+    fast = isinstance(engine, EmbreeRayEngine)
+    n, camera_rays = len(tip_poses), 0
+    for start in range(0, n, BATCH):
+        tips = tip_poses[start:start + BATCH]
+        k = len(tips)
+        local = laser_directions(rays * k, half_angle, rng).reshape(k, rays, 3)
+        directions = np.matmul(local, tips[:, :3, :3].transpose(0, 2, 1)).reshape(-1, 3)
+        config = np.repeat(np.arange(start, start + k), rays)
+        if fast:
+            o_local = np.repeat(engine.to_local(tips[:, :3, 3]), rays, axis=0)
+            directions = directions.astype(np.float32)
+            face, t_mm = engine.first_hits_local(o_local, directions, laser_range * 1e3)
+            ok = face >= 0
+            face, config = face[ok], config[ok]
+            point_local = o_local[ok] + t_mm[ok, None] * directions[ok]
+        else:
+            reached = engine.first_hits(np.repeat(tips[:, :3, 3], rays, axis=0), directions, laser_range)
+            ok = reached.hit
+            face, config, point = reached.face[ok], config[ok], reached.point[ok]
+        hits += np.bincount(face, minlength=faces)
+        if camera_check is None and fast:
+            own = config - start
+            cameras = camera_poses[start:start + k]
+            seen, cast = _embree_visible(engine, engine.to_local(cameras[:, :3, 3])[own],
+                                         cameras[:, :3, 2].astype(np.float32)[own], point_local, face, endoscope)
+            camera_rays += cast
+            seen_hits += np.bincount(face[seen], minlength=faces)
+            continue
+        bounds = np.searchsorted(config, np.arange(start, start + k + 1))  # config is sorted
+        for c in range(start, start + k):
+            mine = slice(bounds[c - start], bounds[c - start + 1])
+            if mine.start == mine.stop:
+                continue
+            camera = camera_poses[c]
+            points = engine.from_local(point_local[mine]) if fast else point[mine]
+            if camera_check is not None:
+                seen = camera_check(c, points, face[mine])
+            else:
+                seen = visible_from(engine, camera[:3, 3], points, face[mine], camera[:3, 2],
+                                    endoscope.camera_fov, endoscope.camera_near, endoscope.camera_far)
+                camera_rays += mine.stop - mine.start
+            np.add.at(seen_hits, face[mine][seen], 1)
+    return RayStageResult(hits=hits, seen_hits=seen_hits, laser_rays=n * rays, camera_rays=camera_rays)

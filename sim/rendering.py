@@ -1,0 +1,243 @@
+"""Offscreen pictures of a built larynx scene: the endoscope's view or a cut-open outside view,
+with the laser beam and, optionally, the coverage on the tissue.
+
+    with SceneRenderer(built, 640, 480, camera="external", coverage=run.covered) as renderer:
+        rgb = renderer.render(data)          # (480, 640, 3) uint8 RGB, image up at the top
+
+Cameras: `endoscope` is the scope's tip camera (85 deg vertical field of view, as in the
+model; its headlight plays the scope's light). `external` is fixed for the renderer's
+life: with the endoscope at its `start` pose it frames the instrument out of the channel
+(at zero advance, bent any way), looking at the middle of the straight instrument (or
+at `lookat` [m]) from across its bending plane, 20 deg from above, with the tissue cut open by a plane through that point facing the camera:
+the near half translucent, the far half opaque (sim.render_model). The beam is an unlit
+translucent blue cone from `fiber_tip` along its z axis, as long as the laser range,
+with its axis drawn up to the first tissue hit within that range and a spot there
+(a ray from sim.rays, against the tissue surface only; `beam_hit` keeps the point). `coverage` is the (F,) bool of reached and
+seen faces of the scored surface (`CoverageRun.covered`), drawn green.
+
+`render(data)` takes MjData of the built scene's model (physics or kinematic mode: only
+qpos is read; the renderer's own model copy is posed from it). One GL context per
+renderer, made current at each render, so renderers can take turns in one thread; use
+each from the thread that made it. MUJOCO_GL picks the backend (default egl); where none
+works the constructor raises RenderError.
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import time
+from typing import Self
+
+import mujoco
+import numpy as np
+
+from models.anatomy import face_mask
+from models.errors import LarynxSimError, ParameterError
+from sim import render_model
+from sim.coverage import CoverageParams
+from sim.coverage_picture import RenderError, _gl_context
+from sim.rays import EmbreeRayEngine
+from sim.scene_builder import BuiltScene
+
+__all__ = ["CAMERAS", "RenderError", "SceneRenderer", "rendering_fps"]
+
+CAMERAS = ("endoscope", "external")
+MIN_SIZE, MAX_SIZE = 16, 8192  # [px]
+SPOT_RGBA = np.array([0.55, 0.85, 1.0, 1.0], dtype=np.float32)
+AXIS_RGBA = np.array([0.15, 0.65, 1.0, 1.0], dtype=np.float32)
+AXIS_WIDTH_PX = 2.0
+FIBER_CORE_RADIUS = 100e-6  # [m] FP200ERT 200 um core (facts.md): the spot's smallest radius
+SPOT_HALF_THICKNESS = 40e-6  # [m] the spot disc is centred on the surface
+
+
+def _check_size(width, height) -> tuple[int, int]:
+    for value in (width, height):
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not MIN_SIZE <= value <= MAX_SIZE:
+            raise ParameterError(f"image size {width!r} x {height!r} is not allowed: must be integers "
+                                 f"{MIN_SIZE} to {MAX_SIZE} [px]")
+    return int(width), int(height)
+
+
+def _external_view(built: BuiltScene, lookat) -> render_model.ExternalView:
+    """The external camera for the endoscope at its `start` pose: framing the straight
+    instrument at zero advance, reach L from the channel exit, and its bends (a ball of
+    radius L + margin around the point L / 2 beyond the exit, or around `lookat` [m]),
+    seen across the bending plane (the exit's y axis), image up against the entry."""
+    data = built.new_data()
+    q = built.start_configuration.copy()
+    q[3:] = 0.0  # straight, unrolled, at zero advance
+    built.configurator.apply(data, q)
+    exit_site = data.site("endoscope/channel_exit")
+    exit_pos, exit_mat = exit_site.xpos.copy(), exit_site.xmat.reshape(3, 3)
+    reach = float(np.linalg.norm(data.site("instrument/fiber_tip").xpos - exit_pos))
+    if lookat is None:
+        point = exit_pos + 0.5 * reach * exit_mat[:, 2]
+    else:
+        point = np.asarray(lookat, float).reshape(-1)
+        if point.shape != (3,) or not np.all(np.isfinite(point)):
+            raise ParameterError(f"lookat {lookat!r} is not allowed: must be 3 finite numbers [m]")
+    return render_model.external_view(point, reach + render_model.FRAME_MARGIN, -built.anatomy.entry_direction,
+                                      exit_mat[:, 1])
+
+
+class SceneRenderer:
+    """Offscreen renderer of one camera of a built scene (see the module docstring).
+
+    width, height [px] 16-8192; camera in CAMERAS; beam: draw the laser; coverage: (F,)
+    bool over the scored surface's faces or None; laser_range [m] and divergence (full
+    cone angle) [rad] default to the coverage protocol's; lookat [m] for `external`;
+    shadows: the scene light's shadow map (off by default: about 5x slower on CPU GL).
+    """
+
+    def __init__(self, built: BuiltScene, width: int = 640, height: int = 480, camera: str = "endoscope",
+                 beam: bool = True, coverage: np.ndarray | None = None,
+                 laser_range: float = CoverageParams.laser_range, divergence: float = CoverageParams.divergence,
+                 lookat: np.ndarray | None = None, shadows: bool = False):
+        self.width, self.height = _check_size(width, height)
+        if camera not in CAMERAS:
+            raise ParameterError(f"camera {camera!r} is not allowed: must be one of {', '.join(CAMERAS)}")
+        if not (isinstance(laser_range, numbers.Real) and math.isfinite(laser_range) and laser_range > 0.0):
+            raise ParameterError(f"laser range {laser_range!r} m is not allowed: must be > 0")
+        if not (isinstance(divergence, numbers.Real) and math.isfinite(divergence)
+                and 0.0 < divergence < math.pi):
+            raise ParameterError(f"divergence {divergence!r} rad is not allowed: must be in (0, pi)")
+        self.camera, self.beam = camera, bool(beam)
+        self.beam_hit: np.ndarray | None = None  # [m] first tissue hit of the beam axis at the last render
+        self._laser_range, self._half_angle = float(laser_range), 0.5 * float(divergence)
+        self._nq = built.model.nq
+        self.model = self._build_model(built, coverage, lookat)
+        self._data = mujoco.MjData(self.model)
+        self._tip = self.model.site("instrument/fiber_tip").id
+        self._engine = EmbreeRayEngine(built.anatomy.tissue) if self.beam else None
+        self._camera = mujoco.MjvCamera()
+        self._camera.type = mujoco.mjtCamera.mjCAMERA_FIXED
+        name = "endoscope/camera" if camera == "endoscope" else "external"
+        self._camera.fixedcamid = self.model.camera(name).id
+        self._option, self._perturb = mujoco.MjvOption(), mujoco.MjvPerturb()
+        self._option.geomgroup[render_model.HIDDEN_GROUP] = 0
+        self._scene = mujoco.MjvScene(self.model, maxgeom=self.model.ngeom + 64)
+        self._scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = bool(shadows)  # about 5x slower on llvmpipe
+        self._viewport = mujoco.MjrRect(0, 0, self.width, self.height)
+        self._context = _gl_context(self.width, self.height)
+        try:
+            self._mjr = mujoco.MjrContext(self.model, mujoco.mjtFontScale.mjFONTSCALE_100)
+            mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._mjr)
+        except Exception as exc:
+            self._context.free()
+            self._context = None
+            raise RenderError(f"offscreen rendering is unavailable: {' '.join(str(exc).split())[:200]}") from exc
+
+    def _build_model(self, built: BuiltScene, coverage, lookat) -> mujoco.MjModel:
+        """The scene's spec copied, with the render-only parts of sim.render_model."""
+        scored = built.anatomy.scored
+        covered = None if coverage is None else face_mask(coverage, len(scored.faces))
+        spec = built.spec.copy()
+        spec.visual.global_.offwidth, spec.visual.global_.offheight = self.width, self.height
+        spec.visual.headlight.ambient = [0.25, 0.25, 0.25]
+        spec.visual.headlight.diffuse = [0.75, 0.75, 0.75]
+        spec.visual.headlight.specular = [0.05, 0.05, 0.05]
+        if self.beam:
+            render_model.add_beam(spec, self._laser_range, self._half_angle)
+        near = None
+        if self.camera == "external":
+            view = _external_view(built, lookat)
+            render_model.add_external(spec, built.anatomy.tissue, view)
+            near = render_model.near_faces(scored, view)
+        if covered is not None:
+            render_model.add_coverage(spec, scored, covered, near)
+        return spec.compile()
+
+    def render(self, data: mujoco.MjData) -> np.ndarray:
+        """(height, width, 3) uint8 RGB picture of the scene posed as `data` (its qpos)."""
+        if self._context is None:
+            raise LarynxSimError("this SceneRenderer is closed")
+        if data.qpos.shape != (self._nq,):
+            raise ParameterError(f"data has {data.qpos.shape[0]} qpos: must be MjData of the built scene "
+                                 f"({self._nq} qpos)")
+        model, own = self.model, self._data
+        own.qpos[:] = data.qpos
+        mujoco.mj_kinematics(model, own)
+        mujoco.mj_comPos(model, own)
+        mujoco.mj_camlight(model, own)
+        mujoco.mj_tendon(model, own)
+        mujoco.mjv_updateScene(model, own, self._option, self._perturb, self._camera, mujoco.mjtCatBit.mjCAT_ALL,
+                               self._scene)
+        if self.beam:
+            self._add_beam_marks()
+        self._context.make_current()
+        mujoco.mjr_render(self._viewport, self._scene, self._mjr)
+        rgb = np.empty((self.height, self.width, 3), dtype=np.uint8)
+        mujoco.mjr_readPixels(rgb, None, self._viewport, self._mjr)
+        return np.ascontiguousarray(rgb[::-1])
+
+    def _add_beam_marks(self) -> None:
+        """The beam axis up to the first tissue hit within range, and a spot there."""
+        origin = self._data.site_xpos[self._tip].copy()
+        axis = self._data.site_xmat[self._tip].reshape(3, 3)[:, 2].copy()
+        hits = self._engine.first_hits(origin, axis[None], self._laser_range)
+        hit = bool(hits.hit[0])
+        end = hits.point[0] if hit else origin + self._laser_range * axis
+        self.beam_hit = end.copy() if hit else None
+        line = self._decor(mujoco.mjtGeom.mjGEOM_LINE, np.zeros(3), origin, np.eye(3).ravel(), AXIS_RGBA)
+        if line is not None:
+            mujoco.mjv_connector(line, mujoco.mjtGeom.mjGEOM_LINE, AXIS_WIDTH_PX, origin, end)
+        if not hit:
+            return
+        v = self._engine.mesh.vertices[self._engine.mesh.faces[hits.face[0]]]
+        normal = np.cross(v[1] - v[0], v[2] - v[0])
+        length = np.linalg.norm(normal)
+        normal = -axis if length == 0.0 else normal * (-1.0 if normal @ axis > 0 else 1.0) / length  # to the fiber
+        radius = FIBER_CORE_RADIUS + float(hits.distance[0]) * math.tan(self._half_angle)
+        quat, mat = np.zeros(4), np.zeros(9)
+        mujoco.mju_quatZ2Vec(quat, normal)
+        mujoco.mju_quat2Mat(mat, quat)
+        self._decor(mujoco.mjtGeom.mjGEOM_CYLINDER, np.array([radius, SPOT_HALF_THICKNESS, 0.0]), end, mat,
+                    SPOT_RGBA)
+
+    def _decor(self, kind, size, pos, mat, rgba) -> mujoco.MjvGeom | None:
+        """Append one unlit decoration geom to the scene; None if the scene is full."""
+        scene = self._scene
+        if scene.ngeom >= scene.maxgeom:
+            return None
+        geom = scene.geoms[scene.ngeom]
+        mujoco.mjv_initGeom(geom, kind, size, pos, mat, rgba)
+        geom.emission = 1.0
+        geom.category = mujoco.mjtCatBit.mjCAT_DECOR
+        scene.ngeom += 1
+        return geom
+
+    def close(self) -> None:
+        """Free the GL resources (idempotent)."""
+        if self._context is None:
+            return
+        self._context.make_current()
+        self._mjr.free()
+        self._context.free()
+        self._context = None
+
+    def __enter__(self) -> Self:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def rendering_fps(built: BuiltScene, width: int = 640, height: int = 480, frames: int = 30,
+                  camera: str = "endoscope", beam: bool = True) -> float:
+    """Frames per second of `SceneRenderer.render` at the start keyframe: posing the
+    renderer's model from qpos, the beam's ray, scene update, GL draw and read-back to
+    RGB. Not counted: model copy and GL context creation, one warm-up frame, physics."""
+    if isinstance(frames, bool) or not isinstance(frames, int) or frames < 1:
+        raise ParameterError(f"frames {frames!r} is not allowed: must be an integer >= 1")
+    data = built.new_data()
+    with SceneRenderer(built, width, height, camera=camera, beam=beam) as renderer:
+        renderer.render(data)
+        start = time.perf_counter()
+        for _ in range(frames):
+            renderer.render(data)
+        return frames / (time.perf_counter() - start)

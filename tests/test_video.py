@@ -1,0 +1,118 @@
+"""MP4 videos and PNG stills: round trip through OpenCV, atomic writes, argument checks."""
+
+import itertools
+
+import cv2
+import numpy as np
+import pytest
+
+from models.errors import ParameterError
+from sim.video import CODECS, choose_codec, write_still, write_video
+
+W, H, N = 160, 120, 12
+
+
+def _read_all(path):
+    capture = cv2.VideoCapture(str(path))
+    try:
+        count = int(capture.get(cv2.CAP_PROP_FRAME_COUNT))
+        frames = []
+        while True:
+            ok, frame = capture.read()
+            if not ok:
+                break
+            frames.append(frame[:, :, ::-1])  # BGR -> RGB
+    finally:
+        capture.release()
+    return count, frames
+
+
+def _moving_square(n, width=W, height=H):
+    """RGB frames of a white square moving right on a dark-blue ground."""
+    for i in range(n):
+        frame = np.zeros((height, width, 3), dtype=np.uint8)
+        frame[..., 2] = 90
+        x = 8 + 8 * i
+        frame[40:80, x:x + 30] = 255
+        yield frame
+
+
+def _folder_is(folder, names):
+    assert sorted(p.name for p in folder.iterdir()) == sorted(names)  # no temp file left
+
+
+def test_video_of_the_moving_sheath_reads_back(phantom_scenes, tmp_path):
+    from sim.rendering import RenderError, SceneRenderer
+
+    built = phantom_scenes["steerable"]
+    data = built.new_data()
+    q = built.start_configuration.copy()
+    q[3], q[5] = 1.2e-3, 5e-3  # bent, advanced; the fiber roll turns it through half a turn
+
+    def frames(renderer):
+        for roll in np.linspace(0.0, np.pi, N):
+            q[4] = roll
+            built.configurator.apply(data, q)
+            yield renderer.render(data)
+
+    try:
+        renderer = SceneRenderer(built, W, H, camera="external")
+    except RenderError as exc:
+        pytest.skip(f"offscreen rendering unavailable: {exc}")
+    with renderer:
+        info = write_video(tmp_path / "roll.mp4", frames(renderer), fps=10, width=W, height=H)
+    assert (info.frames, info.width, info.height, info.fps) == (N, W, H, 10.0)
+    assert info.codec in CODECS and info.duration_s == pytest.approx(1.2)
+    _folder_is(tmp_path, ["roll.mp4"])
+    count, decoded = _read_all(info.path)
+    assert count == N and len(decoded) == N
+    assert all(frame.shape == (H, W, 3) and frame.std() > 10.0 for frame in decoded)
+    changes = [np.abs(a.astype(int) - b).mean() for a, b in itertools.pairwise(decoded)]
+    assert min(changes) > 0.05
+
+
+def test_video_frames_survive_encoding(tmp_path):
+    source = list(_moving_square(N))
+    info = write_video(tmp_path / "square.mp4", iter(source), fps=25.0, width=W, height=H)
+    assert info.codec == choose_codec(W, H)
+    count, decoded = _read_all(info.path)
+    assert count == N
+    for original, frame in zip(source, decoded):
+        assert np.abs(original.astype(int) - frame).mean() < 6.0  # lossy, but the same picture
+
+
+def test_a_bad_frame_leaves_no_file(tmp_path):
+    def frames():
+        yield from _moving_square(2)
+        yield np.zeros((H, W), dtype=np.uint8)
+
+    with pytest.raises(ParameterError, match=r"frame 2 has shape \(120, 160\)"):
+        write_video(tmp_path / "bad.mp4", frames(), fps=25, width=W, height=H)
+    _folder_is(tmp_path, [])
+
+
+def test_video_arguments_are_checked(tmp_path):
+    frames = list(_moving_square(1))
+    for kwargs, words in (({"fps": 0}, "fps 0 is not allowed"), ({"fps": float("nan")}, "fps nan"),
+                          ({"width": 161}, "161 x 120 is not allowed: must be even"),
+                          ({"height": -2}, "160 x -2 is not allowed")):
+        args = {"fps": 25, "width": W, "height": H, **kwargs}
+        with pytest.raises(ParameterError, match=words):
+            write_video(tmp_path / "v.mp4", frames, **args)
+    with pytest.raises(ParameterError, match="at least one frame"):
+        write_video(tmp_path / "v.mp4", [], fps=25, width=W, height=H)
+    with pytest.raises(ParameterError, match="must end in .mp4"):
+        write_video(tmp_path / "v.avi", frames, fps=25, width=W, height=H)
+    _folder_is(tmp_path, [])
+
+
+def test_still_round_trip(tmp_path):
+    frame = next(_moving_square(1))
+    path = write_still(tmp_path / "still.png", frame)
+    assert path == tmp_path / "still.png"
+    assert np.array_equal(cv2.imread(str(path))[:, :, ::-1], frame)  # PNG is lossless
+    with pytest.raises(ParameterError, match="must be \\(H, W, 3\\) uint8 RGB"):
+        write_still(tmp_path / "bad.png", frame.astype(np.float32))
+    with pytest.raises(ParameterError, match="must end in .png"):
+        write_still(tmp_path / "still.jpg", frame)
+    _folder_is(tmp_path, ["still.png"])

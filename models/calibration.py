@@ -50,7 +50,8 @@ class TendonCalibration:
             raise ParameterError(f"calibration slope_deg_per_mm = {math.degrees(self.slope) * 1e-3:g} is not "
                                  "allowed: must be a finite number > 0")
         if not math.isfinite(self.intercept):
-            raise ParameterError(f"calibration intercept_deg = {self.intercept!r} is not a finite number")
+            raise ParameterError(f"calibration intercept_deg = {math.degrees(self.intercept)!r} is not allowed: "
+                                 "must be a finite number")
 
     def angle(self, displacement: float) -> float:
         """Measured bending angle [rad] at a tendon displacement [m] (the fitted line)."""

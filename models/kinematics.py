@@ -127,8 +127,8 @@ class SheathKinematics:
             raise ParameterError(f"tendon displacement {displacement!r} is not a finite number")
         if not -_CLOSURE_TOLERANCE * full <= displacement <= full * (1.0 + _CLOSURE_TOLERANCE):
             raise ParameterError(
-                f"tendon displacement {displacement * 1e3:.4f} mm is not allowed: must be in "
-                f"[0, {full * 1e3:.4f}] mm (0 to full closure of every notch)"
+                f"tendon displacement {displacement * 1e3:.7g} mm is not allowed: must be in "
+                f"[0, {full * 1e3:.7g}] mm (0 to full closure of every notch)"
             )
         return float(min(max(displacement, 0.0), full))
 

@@ -1,4 +1,7 @@
-"""Shared fixtures: the paper design and a second design with other n and h."""
+"""Shared fixtures: the paper design and a second design with other n and h; phantom-1
+and larynx3_c1 scenes built once per session."""
+
+from pathlib import Path
 
 import pytest
 
@@ -53,4 +56,18 @@ def phantom_scenes(_private_cache):
     from sim.scene_builder import SceneDescription, build
 
     return {instrument: build(SceneDescription(anatomy="phantom-1", instrument=instrument))
+            for instrument in ("steerable", "traditional")}
+
+
+SCANS = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "larynx"
+
+
+@pytest.fixture(scope="session")
+def scan_scenes(_private_cache):
+    """larynx3_c1 (a real scan from ../shared) with each instrument; skipped without it."""
+    if not (SCANS / "larynx3_c1" / "tissue.stl").exists():
+        pytest.skip("shared scans not available (../shared/data/larynx)")
+    from sim.scene_builder import SceneDescription, build
+
+    return {instrument: build(SceneDescription(anatomy=str(SCANS / "larynx3_c1"), instrument=instrument))
             for instrument in ("steerable", "traditional")}

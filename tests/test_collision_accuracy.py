@@ -1,7 +1,5 @@
 """MuJoCo's hull contacts against the real surface, over a sweep of configurations."""
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 
@@ -27,19 +25,6 @@ def test_hull_contacts_match_the_real_surface(phantom_scenes, instrument):
     assert 0.2 < result.truth_collisions / result.configurations < 0.9  # the sweep sees both kinds
     assert result.false_free_rate <= 0.03
     assert result.false_collision_rate <= 0.08
-
-
-SCANS = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "larynx"
-
-
-@pytest.fixture(scope="module")
-def scan_scenes(_private_cache):
-    if not (SCANS / "larynx3_c1" / "tissue.stl").exists():
-        pytest.skip("shared scans not available")
-    from sim.scene_builder import SceneDescription, build
-
-    return {instrument: build(SceneDescription(anatomy=str(SCANS / "larynx3_c1"), instrument=instrument))
-            for instrument in ("steerable", "traditional")}
 
 
 @pytest.mark.parametrize("instrument", ["steerable", "traditional"])

@@ -103,3 +103,26 @@ def test_ctrl_holds_the_configuration(steerable):
     assert ctrl[model.actuator("instrument/tendon").id] == pytest.approx(0.5e-3)
     assert ctrl[model.actuator("endoscope/curvature").id] == pytest.approx(10.0)
     assert ctrl[model.actuator("instrument/advance").id] == pytest.approx(0.001)
+
+
+def test_scope_tip_probes_flag_a_tip_face_inside_a_tissue_hull(phantom_scenes):
+    """Truth: the camera or channel-exit point lies inside one of the convex tissue hulls
+    (half-space test). The probes (0.1 mm spheres) agree on random configurations."""
+    from scipy.spatial import ConvexHull
+
+    built = phantom_scenes["steerable"]
+    configurator, data = built.configurator, built.new_data()
+    planes = [ConvexHull(h.vertices).equations for h in built.hulls.hulls]
+    rng = np.random.default_rng(3)
+    agree = inside_count = 0
+    configs = configurator.box.denormalize(rng.random((300, 6)))
+    for q in configs:
+        answer = configurator.query(data, q)
+        points = np.array([data.site_xpos[model_site] for model_site in
+                           (built.model.site("endoscope/camera").id, built.model.site("endoscope/channel_exit").id)])
+        inside = any(np.any(np.all(points @ p[:, :3].T + p[:, 3] <= 0.0, axis=1)) for p in planes)
+        inside_count += inside
+        agree += inside == answer.scope_in_tissue
+    assert inside_count >= 10  # random q push the scope tip into the wall often enough to test
+    assert agree / len(configs) >= 0.97
+    assert not configurator.query(data, built.start_configuration).scope_in_tissue

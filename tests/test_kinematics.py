@@ -93,8 +93,8 @@ def test_precurvature_uses_up_tendon_travel():
 
 
 @pytest.mark.parametrize("dl, match", [
-    (1.8e-3, r"1.8000 mm is not allowed: must be in \[0, 1.7130\] mm"),
-    (-1e-4, r"-0.1000 mm is not allowed"),
+    (1.8e-3, r"1.8 mm is not allowed: must be in \[0, 1.712974\] mm"),
+    (-1e-4, r"-0.1 mm is not allowed"),
     (float("nan"), r"not a finite number"),
 ])
 def test_displacement_outside_the_mechanism_is_refused(dl, match):

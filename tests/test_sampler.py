@@ -35,11 +35,11 @@ def _wall_tissue() -> TriangleMesh:
     return TriangleMesh(vertices=v, faces=f)
 
 
-def _query(tip_mm, collides=False, camera_pose=None) -> ConfigurationQuery:
+def _query(tip_mm, collides=False, camera_pose=None, scope_in_tissue=False) -> ConfigurationQuery:
     tip = np.eye(4)
     tip[:3, 3] = np.asarray(tip_mm, float) * 1e-3
     return ConfigurationQuery(tip_pose=tip, camera_pose=np.eye(4) if camera_pose is None else camera_pose,
-                              collides=collides)
+                              collides=collides, scope_in_tissue=scope_in_tissue)
 
 
 def _at(dist_mm, angle_deg):
@@ -64,6 +64,12 @@ def test_validity_checks_each_protocol_condition(tip_mm, collides, expected):
     validity = TipValidity(_wall_tissue(), EndoscopeDesign())
     assert validity.reason(_query(tip_mm, collides)) == expected
     assert validity(_query(tip_mm, collides)) is (expected is None)
+
+
+def test_scope_tip_in_tissue_is_rejected_after_collision():
+    validity = TipValidity(_wall_tissue(), EndoscopeDesign())
+    assert validity.reason(_query((0, 0, 10), scope_in_tissue=True)) == "scope_in_tissue"
+    assert validity.reason(_query((0, 0, 10), collides=True, scope_in_tissue=True)) == "collision"
 
 
 def test_validity_uses_the_camera_z_axis_and_position():
@@ -181,3 +187,32 @@ def test_invalid_start_configuration_raises(phantom_scenes, instrument, u, reaso
         assert np.any(answer.tip_pose[:3, 3] < lo) or np.any(answer.tip_pose[:3, 3] > hi)
     with pytest.raises(LarynxSimError, match=f"start configuration is not valid.*{reason}"):
         sample_configurations(replace(built, start_configuration=q), 10, seed=0)
+
+
+def test_draws_outside_every_domain_cost_no_query(phantom_scenes, monkeypatch):
+    """Dynamic domains: a draw farther from its nearest node than that node's domain is
+    skipped before any query, so queries == attempts - duplicates."""
+    built = phantom_scenes["steerable"]
+    calls = []
+    original = built.configurator.query
+    monkeypatch.setattr(built.configurator, "query", lambda data, q: calls.append(1) or original(data, q))
+    s = sample_configurations(built, 400, seed=2, local=0.0)
+    assert len(calls) == s.attempts - s.rejections["duplicate"]  # the start's query included
+    narrow = sample_configurations(built, 400, seed=2, local=0.0, domain=1.0)
+    assert narrow.acceptance_rate > s.acceptance_rate  # smaller domains: fewer doomed steps
+
+
+def test_real_scan_sampling_does_not_stall(scan_scenes):
+    """larynx3_c1 leaves the steerable sheath a thin free region around the entry (the
+    channel exit faces the vocal folds 6 mm ahead); plain RRT accepted about 1 in 700
+    steps there. Now 2000 configurations come within 10 attempts each, all valid."""
+    built = scan_scenes["steerable"]
+    s = sample_configurations(built, 2000, seed=0)
+    assert s.attempts <= 10 * 2000
+    validity = TipValidity.for_scene(built)
+    data = built.new_data()
+    for q in s.q[::97]:
+        assert validity(built.configurator.query(data, q))
+    box = built.configurator.box
+    spread = np.ptp((s.q - box.lower) / (box.upper - box.lower), axis=0)
+    assert spread[3] > 0.3 and spread[4] > 0.5  # tendon and fiber roll explored

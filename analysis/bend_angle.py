@@ -27,8 +27,8 @@ the lower end in the picture. The angle does not depend on which end is called w
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+import math
 
 import cv2
 import numpy as np

@@ -13,9 +13,9 @@ Numbers inside are SI; the report is in mm and deg.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 import io
 import math
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np

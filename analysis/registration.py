@@ -11,9 +11,9 @@ register` holds the 4x4 matrix in mm.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 import json
 import math
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np

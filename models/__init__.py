@@ -3,7 +3,8 @@
 Nothing in this package steps a simulation.
 """
 
-from importlib.metadata import PackageNotFoundError, version as _version
+from importlib.metadata import PackageNotFoundError
+from importlib.metadata import version as _version
 
 try:
     __version__ = _version("larynx-sim")

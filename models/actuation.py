@@ -23,9 +23,9 @@ channel exit instead; the two differ by where the unit sits on the scope.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from functools import cached_property
+import math
 
 from models.design import SheathDesign
 from models.errors import ParameterError

@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import io
 import os
-import secrets
 from pathlib import Path
+import secrets
 
 import numpy as np
 

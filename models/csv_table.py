@@ -8,10 +8,10 @@ in the file and the offending value, as one line.
 
 from __future__ import annotations
 
-import csv
-import math
 from collections.abc import Sequence
+import csv
 from dataclasses import dataclass
+import math
 from pathlib import Path
 
 import numpy as np

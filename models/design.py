@@ -20,7 +20,6 @@ from models.errors import InputFileError, ParameterError
 from models.section import notch_section
 from models.units import M_PER_MM
 
-
 # File unit -> (to SI, from SI). Millimetres divide by 1000 so that 1.31 mm round-trips
 # to the same float as the literal 1.31e-3.
 _UNITS = {

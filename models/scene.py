@@ -73,8 +73,8 @@ def build_scene(anatomy: Anatomy, hulls: Sequence[TriangleMesh], instrument: str
     The endoscope's `base` is put (bending length + tip length) behind the entry point
     on the entry axis, so that at zero advance and curvature its tip face is at the
     entry point, and turned by the anatomy's start roll: the +-100 deg roll range is
-    counted from there (larynx7a starts at 135 deg in the lab's own zero). No keyframe yet: `sim.scene_builder` adds `start` once the joint
-    layout is known.
+    counted from there (larynx7a starts at 135 deg in the lab's own zero). No keyframe
+    yet: `sim.scene_builder` adds `start` once the joint layout is known.
     """
     spec = new_spec(f"{anatomy.name}_{instrument}", TIMESTEP)
     spec.visual.map.znear = 0.001

@@ -24,8 +24,8 @@ import mujoco
 import numpy as np
 
 from models.design import Design
-from models.kinematics import SheathKinematics
 from models.instrument_mount import InstrumentMount, add_carriage_actuators, add_carriage_joints
+from models.kinematics import SheathKinematics
 from models.mjcf_defaults import add_default_classes, new_spec, split_span
 
 # Servo stiffness on tendon length [N/m]. Tendon tension is a few newtons, so the

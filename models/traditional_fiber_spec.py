@@ -25,8 +25,9 @@ def build_traditional_fiber_spec(length: float, mount: InstrumentMount, base_len
                   size=[diameter / 2, half, 0], pos=[0, 0, centre], rgba=FIBER_RGBA)
     pieces = split_span(-base_length, length)
     for piece, (z0, z1) in enumerate(pieces):
-        body.add_geom(name=f"fiber_collision_{piece:02d}", default=classes.collision, type=mujoco.mjtGeom.mjGEOM_CYLINDER,
-                      size=[diameter / 2, (z1 - z0) / 2, 0], pos=[0, 0, (z0 + z1) / 2], mass=1e-4 / len(pieces))
+        body.add_geom(name=f"fiber_collision_{piece:02d}", default=classes.collision,
+                      type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[diameter / 2, (z1 - z0) / 2, 0],
+                      pos=[0, 0, (z0 + z1) / 2], mass=1e-4 / len(pieces))
     body.add_site(name="fiber_tip", pos=[0, 0, length], size=[diameter / 2, 0, 0], group=2,
                   rgba=[1.0, 0.1, 0.1, 1.0])
     add_carriage_actuators(spec, mount)

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 import statistics
+import sys
 import time
 
 import numpy as np
@@ -163,13 +164,27 @@ def bench_protocol(anatomy: str = "phantom-1", instrument: str = "steerable", co
     return [_summary("coverage_full_protocol", [wall], 30.0, detail)]
 
 
-BENCHMARKS = ("settle", "collision", "rays", "protocol")
+def bench_render(anatomy: str = "phantom-1", frames: int = 60) -> list[BenchResult]:
+    """Offscreen frame time at 640x480 for both cameras, beam on (sim.rendering)."""
+    from sim.rendering import CAMERAS, rendering_fps
+    from sim.scene_builder import SceneDescription, build
+
+    built = build(SceneDescription(anatomy=anatomy, instrument="steerable"))
+    results = []
+    for camera in CAMERAS:
+        fps = rendering_fps(built, 640, 480, frames=frames, camera=camera)
+        results.append(_summary(f"render_{camera}_640x480", [1.0 / fps], None,
+                                f"{anatomy}, {camera} camera, beam on: {fps:.1f} frames/s "
+                                f"(pose, beam ray, draw, read-back; physics excluded)"))
+    return results
+
+
+BENCHMARKS = ("settle", "collision", "rays", "protocol", "render")
 
 
 def run_benchmarks(repeats: int = 200, only: tuple[str, ...] = BENCHMARKS,
                    anatomy: str = "phantom-1") -> list[BenchResult]:
-    """The benchmarks named in `only`, paper design; `anatomy` for the collision, ray
-    stage and full-protocol figures."""
+    """The benchmarks named in `only`, paper design; `anatomy` for all but the settle."""
     results = []
     if "settle" in only:
         results += bench_settle(Design(), repeats=repeats)
@@ -179,4 +194,11 @@ def run_benchmarks(repeats: int = 200, only: tuple[str, ...] = BENCHMARKS,
         results += bench_ray_stage(anatomy)
     if "protocol" in only:
         results += bench_protocol(anatomy)
+    if "render" in only:
+        from sim.coverage_picture import RenderError
+
+        try:
+            results += bench_render(anatomy)
+        except RenderError as exc:
+            print(f"larynx-sim bench: render skipped: {exc}", file=sys.stderr)
     return results

@@ -9,8 +9,8 @@ sim/commands/) is the one part of `sim` that reaches into `analysis`.
 from __future__ import annotations
 
 import argparse
-import importlib
 from collections.abc import Sequence
+import importlib
 import json
 import os
 import pkgutil
@@ -22,8 +22,14 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 from models.design import load_design
 from models.errors import LarynxSimError
 from sim import commands
-from sim.cli_options import (add_anatomy_options, add_calibration_option, add_design_option, format_configuration,
-                             print_json, scene_description)
+from sim.cli_options import (
+    add_anatomy_options,
+    add_calibration_option,
+    add_design_option,
+    format_configuration,
+    print_json,
+    scene_description,
+)
 
 EXIT_BAD_INPUT = 2
 
@@ -214,10 +220,10 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Benchmarks, each printed with the machine's CPU model.")
     p.add_argument("--repeats", type=int, default=200,
                    help="runs per figure (default 200; collision queries run 10x as many)")
-    p.add_argument("--only", action="append", choices=["settle", "collision", "rays", "protocol"],
+    p.add_argument("--only", action="append", choices=["settle", "collision", "rays", "protocol", "render"],
                    help="run only this benchmark (repeatable; default all)")
     p.add_argument("--anatomy", metavar="ID_OR_PATH",
-                   help="anatomy of the collision, ray-stage and full-protocol figures (default phantom-1; "
+                   help="anatomy of every figure but the settle (default phantom-1; "
                         "a scan folder, e.g. ../shared/data/larynx/larynx3_c1, for real-anatomy figures)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(handler=cmd_bench)

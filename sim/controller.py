@@ -22,8 +22,8 @@ pre-curvature, so the scene must be built from `calibrated_description(...)`.
 
 from __future__ import annotations
 
-import math
 from dataclasses import replace
+import math
 
 import mujoco
 import numpy as np

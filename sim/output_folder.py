@@ -6,13 +6,13 @@ renamed into it; on any error the temporary folder goes and the target is untouc
 
 from __future__ import annotations
 
-import datetime
-import os
-import shutil
-import tempfile
 from collections.abc import Iterator
 from contextlib import contextmanager
+import datetime
+import os
 from pathlib import Path
+import shutil
+import tempfile
 
 from models.errors import LarynxSimError
 

@@ -24,9 +24,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
+from embreex import mesh_construction, rtcore_scene
 import mujoco
 import numpy as np
-from embreex import mesh_construction, rtcore_scene
 from scipy.spatial import cKDTree
 
 from models.anatomy import TriangleMesh

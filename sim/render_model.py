@@ -16,8 +16,8 @@ scene's joints and bodies and a scene `qpos` poses it unchanged:
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+import math
 
 import mujoco
 import numpy as np

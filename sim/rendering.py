@@ -8,12 +8,14 @@ Cameras: `endoscope` is the scope's tip camera (85 deg vertical field of view, a
 model; its headlight plays the scope's light). `external` is fixed for the renderer's
 life: with the endoscope at its `start` pose it frames the instrument out of the channel
 (at zero advance, bent any way), looking at the middle of the straight instrument (or
-at `lookat` [m]) from across its bending plane, 20 deg from above, with the tissue cut open by a plane through that point facing the camera:
-the near half translucent, the far half opaque (sim.render_model). The beam is an unlit
-translucent blue cone from `fiber_tip` along its z axis, as long as the laser range,
-with its axis drawn up to the first tissue hit within that range and a spot there
-(a ray from sim.rays, against the tissue surface only; `beam_hit` keeps the point). `coverage` is the (F,) bool of reached and
-seen faces of the scored surface (`CoverageRun.covered`), drawn green.
+at `lookat` [m]) from across its bending plane, 20 deg from above, with the tissue cut
+open by a plane through that point facing the camera: the near half translucent, the
+far half opaque (sim.render_model). The beam is an unlit translucent blue cone from
+`fiber_tip` along its z axis, as long as the laser range, with its axis drawn up to
+the first tissue hit within that range and a spot there (a ray from sim.rays, against
+the tissue surface only; `beam_hit` keeps the point).
+`coverage` is the (F,) bool of reached and seen faces of the scored surface
+(`CoverageRun.covered`), drawn green.
 
 `render(data)` takes MjData of the built scene's model (physics or kinematic mode: only
 qpos is read; the renderer's own model copy is posed from it). One GL context per

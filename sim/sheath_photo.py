@@ -15,8 +15,8 @@ import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-import math
 from dataclasses import dataclass
+import math
 from pathlib import Path
 
 import cv2

@@ -26,15 +26,15 @@ asking for the next frame, and copy what you keep (`data.site_xpos[i].copy()`, o
 
 from __future__ import annotations
 
-import csv
-import io
-import math
-import tomllib
 from collections.abc import Iterator
+import csv
 from dataclasses import dataclass, field
 from functools import cached_property
 from importlib import resources
+import io
+import math
 from pathlib import Path
+import tomllib
 
 import mujoco
 import numpy as np

@@ -10,16 +10,16 @@ when the last frame is in, so an error (a bad frame, a full disk) leaves nothing
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 import contextlib
+from dataclasses import dataclass
+from functools import lru_cache
 import math
 import numbers
 import os
+from pathlib import Path
 import secrets
 import tempfile
-from collections.abc import Iterable
-from dataclasses import dataclass
-from functools import lru_cache
-from pathlib import Path
 
 import cv2
 import numpy as np

@@ -7,3 +7,21 @@ def test_settle_benchmark_measures_both_cases(paper_design):
     for r in results:
         assert r.repeats == 4 and 0 < r.median_s <= r.p90_s and r.target_s == 2e-3
         assert "steps" in r.detail
+
+
+def test_ray_stage_benchmark_replays_the_same_rays_raw(phantom_scenes):
+    from sim.bench import bench_ray_stage
+
+    stage, raw = bench_ray_stage("phantom-1", configs=40, repeats=2)
+    assert (stage.name, raw.name) == ("ray_stage_per_config", "raw_embree_per_config")
+    assert 0 < raw.median_s and 0 < stage.median_s
+    assert "40000 laser" in stage.detail and "of raw" in stage.detail
+    assert stage.median_s >= 0.5 * raw.median_s  # the stage contains the raw calls
+
+
+def test_protocol_benchmark_reports_its_stages(phantom_scenes):
+    from sim.bench import bench_protocol
+
+    (result,) = bench_protocol("phantom-1", "traditional", configs=60, rays=50)
+    assert result.name == "coverage_full_protocol" and result.repeats == 1 and result.target_s == 30.0
+    assert "sampling" in result.detail and "60 configurations x 50 rays" in result.detail

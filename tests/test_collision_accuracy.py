@@ -20,7 +20,8 @@ def test_hull_contacts_match_the_real_surface(phantom_scenes, instrument):
     box = built.configurator.box
     rng = np.random.default_rng(7)
     around_start = np.clip(box.normalize(built.start_configuration) + rng.normal(0, 0.15, (160, 6)), 0, 1)
-    result = sweep(built, box.denormalize(around_start), SurfaceSide(built.anatomy.tissue, built.anatomy.entry_point, built.anatomy.entry_direction))
+    side = SurfaceSide(built.anatomy.tissue, built.anatomy.entry_point, built.anatomy.entry_direction)
+    result = sweep(built, box.denormalize(around_start), side)
     assert result.configurations >= 100
     assert 0.2 < result.truth_collisions / result.configurations < 0.9  # the sweep sees both kinds
     assert result.false_free_rate <= 0.03

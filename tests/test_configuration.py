@@ -37,8 +37,8 @@ def steerable():
 def test_box_follows_the_protocol():
     box = configuration_box("steerable")
     np.testing.assert_allclose(box.lower, [-40, -math.radians(100), 0, 0, -2 * math.pi, 3e-3 - L])
-    np.testing.assert_allclose(box.upper, [40, math.radians(100), 0.02, SheathKinematics(Design().sheath).tendon_full_closure,
-                                           2 * math.pi, 0.02])
+    full = SheathKinematics(Design().sheath).tendon_full_closure
+    np.testing.assert_allclose(box.upper, [40, math.radians(100), 0.02, full, 2 * math.pi, 0.02])
     traditional = configuration_box("traditional")
     assert traditional.lower[3] == traditional.upper[3] == 0.0
     u = np.array([0.1, 0.2, 0.3, 0.4, 0.5, 0.6])

@@ -101,7 +101,8 @@ def test_rate_limits_hold_at_every_step(scene):
         mujoco.mj_step(scene.model, data)
     assert not controller.at_target  # the slowest joint (fiber advance, 3.2 mm/s) is still on its way
     controller.step(data, 1)
-    assert controller.at_target and np.all(box.lower <= controller.setpoint) and np.all(controller.setpoint <= box.upper)
+    assert controller.at_target
+    assert np.all(box.lower <= controller.setpoint) and np.all(controller.setpoint <= box.upper)
     assert expected_steps == math.ceil(10e-3 / 3.2e-3 / controller.dt)
 
 

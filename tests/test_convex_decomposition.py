@@ -4,13 +4,17 @@ import dataclasses
 
 import numpy as np
 import pytest
-import trimesh
 from scipy.spatial import ConvexHull
+import trimesh
 
 from models import convex_decomposition as cd
 from models.anatomy import TriangleMesh
 from models.convex_decomposition import (
-    DecompositionParams, HullSet, cache_key, convex_hull_mesh, decompose,
+    DecompositionParams,
+    HullSet,
+    cache_key,
+    convex_hull_mesh,
+    decompose,
 )
 from models.errors import ParameterError
 from models.tissue_wall import build_tissue_wall

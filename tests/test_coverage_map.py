@@ -6,8 +6,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from analysis.coverage_map import (COVERED_RGB, TISSUE_RGB, coverage_areas, write_coverage_csv,
-                                   write_coverage_ply)
+from analysis.coverage_map import COVERED_RGB, TISSUE_RGB, coverage_areas, write_coverage_csv, write_coverage_ply
 from models.errors import ParameterError
 from models.phantom import build_phantom
 

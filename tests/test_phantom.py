@@ -5,8 +5,8 @@ Measurements are taken on the mesh itself (plane sections, ray casts), in millim
 
 import numpy as np
 import pytest
-import trimesh
 from scipy.spatial import cKDTree
+import trimesh
 
 from models.anatomy import REGION_NAMES, Anatomy
 from models.errors import ParameterError

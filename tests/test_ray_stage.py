@@ -6,9 +6,9 @@ import math
 import numpy as np
 import pytest
 
+from sim.laser import beam_rays
 from sim.ray_stage import cast_coverage
 from sim.rays import EmbreeRayEngine, MujocoRayEngine, visible_from
-from sim.laser import beam_rays
 from sim.sampler import sample_configurations
 
 RAYS, HALF_ANGLE, RANGE = 300, math.radians(20.0), 3e-3

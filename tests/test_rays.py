@@ -11,7 +11,12 @@ from models.anatomy import TriangleMesh
 from models.errors import ParameterError
 from models.phantom import build_phantom
 from sim.rays import (
-    BACKENDS, EmbreeRayEngine, MujocoRayEngine, RayEngine, RayHits, make_ray_engine,
+    BACKENDS,
+    EmbreeRayEngine,
+    MujocoRayEngine,
+    RayEngine,
+    RayHits,
+    make_ray_engine,
     visible_from,
 )
 

@@ -9,9 +9,9 @@ import pytest
 from models.anatomy import TriangleMesh
 from models.endoscope_spec import EndoscopeDesign
 from models.errors import LarynxSimError
+from sim import sampler
 from sim.configuration import ConfigurationQuery
 from sim.rays import make_ray_engine, visible_from
-from sim import sampler
 from sim.sampler import REJECTION_REASONS, TipValidity, sample_configurations
 
 N = 300

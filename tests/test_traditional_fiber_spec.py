@@ -1,6 +1,6 @@
 import mujoco
-import pytest
 import numpy as np
+import pytest
 
 from models.instrument_mount import InstrumentMount
 from models.traditional_fiber_spec import build_traditional_fiber_spec

@@ -9,12 +9,12 @@ letters, digits and symbols that the MuJoCo viewer already uses for its own togg
 from __future__ import annotations
 
 import argparse
+from dataclasses import dataclass
 import math
 import os
 import sys
 import threading
 import time
-from dataclasses import dataclass
 
 import numpy as np
 

@@ -41,7 +41,7 @@ class RenderError(LarynxSimError):
     """Offscreen rendering is unavailable (no usable OpenGL backend)."""
 
 
-def _gl_context(width: int, height: int):
+def gl_context(width: int, height: int):
     """A current offscreen GL context of the MUJOCO_GL backend (egl, osmesa or glfw)."""
     backend = os.environ.get("MUJOCO_GL", "egl").lower().strip() or "glfw"
     try:
@@ -164,7 +164,7 @@ def _side_views(mesh: TriangleMesh, panel_w: int, height: int) -> list[tuple]:
 def _render(model: mujoco.MjModel, cameras: list[mujoco.MjvCamera], width: int,
             height: int) -> list[np.ndarray]:
     """RGB (height, width, 3) uint8 of camera i showing geom group i."""
-    context = _gl_context(width, height)
+    context = gl_context(width, height)
     mjr = None
     try:
         mjr = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_100)

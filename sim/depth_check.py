@@ -19,7 +19,7 @@ import numpy as np
 from models.anatomy import TriangleMesh
 from models.endoscope_spec import EndoscopeDesign
 from models.errors import ParameterError
-from sim.coverage_picture import _gl_context
+from sim.coverage_picture import gl_context
 
 _NEAR = 1e-3  # near clip plane [m], inside the camera's 3 mm range; sets the depth precision
 
@@ -46,7 +46,7 @@ class DepthCameraCheck:
         self.camera_poses = np.asarray(camera_poses, dtype=np.float64)
         self.endoscope, self.size, self.tolerance = endoscope, size, float(tolerance)
         self.focal = 0.5 * size / math.tan(0.5 * endoscope.camera_fov)  # [px]
-        self._context = _gl_context(size, size)
+        self._context = gl_context(size, size)
         self._mjr = None
         try:
             self.model = self._build(mesh)

@@ -42,7 +42,7 @@ from models.anatomy import face_mask
 from models.errors import LarynxSimError, ParameterError
 from sim import render_model
 from sim.coverage import CoverageParams
-from sim.coverage_picture import RenderError, _gl_context
+from sim.coverage_picture import RenderError, gl_context
 from sim.rays import EmbreeRayEngine
 from sim.scene_builder import BuiltScene
 
@@ -57,7 +57,7 @@ FIBER_CORE_RADIUS = 100e-6  # [m] FP200ERT 200 um core (facts.md): the spot's sm
 SPOT_HALF_THICKNESS = 40e-6  # [m] the spot disc is centred on the surface
 
 
-def _check_size(width, height) -> tuple[int, int]:
+def check_size(width, height) -> tuple[int, int]:
     for value in (width, height):
         if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not MIN_SIZE <= value <= MAX_SIZE:
             raise ParameterError(f"image size {width!r} x {height!r} is not allowed: must be integers "
@@ -100,7 +100,7 @@ class SceneRenderer:
                  beam: bool = True, coverage: np.ndarray | None = None,
                  laser_range: float = CoverageParams.laser_range, divergence: float = CoverageParams.divergence,
                  lookat: np.ndarray | None = None, shadows: bool = False):
-        self.width, self.height = _check_size(width, height)
+        self.width, self.height = check_size(width, height)
         if camera not in CAMERAS:
             raise ParameterError(f"camera {camera!r} is not allowed: must be one of {', '.join(CAMERAS)}")
         if not (isinstance(laser_range, numbers.Real) and math.isfinite(laser_range) and laser_range > 0.0):
@@ -125,7 +125,7 @@ class SceneRenderer:
         self._scene = mujoco.MjvScene(self.model, maxgeom=self.model.ngeom + 64)
         self._scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = bool(shadows)  # about 5x slower on llvmpipe
         self._viewport = mujoco.MjrRect(0, 0, self.width, self.height)
-        self._context = _gl_context(self.width, self.height)
+        self._context = gl_context(self.width, self.height)
         try:
             self._mjr = mujoco.MjrContext(self.model, mujoco.mjtFontScale.mjFONTSCALE_100)
             mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._mjr)

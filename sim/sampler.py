@@ -24,6 +24,7 @@ from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from models.endoscope_spec import EndoscopeDesign
 from models.errors import LarynxSimError, ParameterError
@@ -31,10 +32,49 @@ from sim.configuration import ConfigurationQuery
 from sim.rays import RayEngine, make_ray_engine
 
 REJECTION_REASONS = ("collision", "scope_in_tissue", "out_of_view", "out_of_bounds", "hidden", "duplicate")
-_BLOCK = 4096  # random points drawn per call of the generator
+_BLOCK = 512  # random points drawn per call of the generator (and per batched k-d tree query)
 _ZERO_STEP = 1.0e-12  # normalised distance below which a step is a duplicate
 _DOMAIN_RATE = 0.1  # growth / shrink factor of a boundary node's domain (Jaillet et al. 2005)
 _DRAWS_PER_ATTEMPT = 200  # draws outside every domain allowed per allowed attempt
+
+
+class _NearestNode:
+    """Exact nearest tree node. A block of draws is answered at once against every node
+    accepted so far (a k-d tree over most of them, one matrix product over the rest);
+    each draw then only checks the nodes accepted since its block began."""
+
+    def __init__(self, nodes: np.ndarray, sq_norms: np.ndarray):
+        self.nodes, self.sq_norms = nodes, sq_norms
+        self.tree, self.size = None, 0
+
+    def block(self, points: np.ndarray, accepted: int) -> tuple[np.ndarray, np.ndarray]:
+        """Squared distances and indices of the nodes nearest to `points` among the
+        first `accepted`."""
+        if accepted - self.size > max(256, self.size // 4):
+            self.tree, self.size = cKDTree(self.nodes[:accepted]), accepted
+        best_sq, best = np.full(len(points), np.inf), np.zeros(len(points), dtype=int)
+        if self.tree is not None:
+            dist, best = self.tree.query(points)
+            best_sq = dist * dist
+        if accepted > self.size:
+            rest = slice(self.size, accepted)
+            sq = self.sq_norms[rest][None, :] - 2.0 * (points @ self.nodes[rest].T)
+            i = np.argmin(sq, axis=1)
+            sq = sq[np.arange(len(points)), i] + np.einsum("ij,ij->i", points, points)
+            nearer = sq < best_sq
+            best_sq, best = np.where(nearer, sq, best_sq), np.where(nearer, self.size + i, best)
+        return best_sq, best
+
+    def __call__(self, point: np.ndarray, accepted: int, known: tuple[float, int, int] = (np.inf, 0, 0)) -> int:
+        """Index of the node nearest to `point` among the first `accepted`, given
+        `known` = (squared distance, index) of the nearest among the first `count`."""
+        best_sq, best, start = known
+        if accepted > start:
+            sq = self.sq_norms[start:accepted] - 2.0 * (self.nodes[start:accepted] @ point)
+            i = int(np.argmin(sq))
+            if sq[i] + point @ point < best_sq:
+                best = start + i
+        return int(best)
 
 
 @dataclass(frozen=True)
@@ -152,18 +192,27 @@ def sample_configurations(built, n_configs: int, seed: int, step: float = 0.06,
     radius = np.full(n_configs, np.inf)  # dynamic domain of each node (normalised)
     boundary, smallest = domain * step, step
     outside, max_draws = 0, _DRAWS_PER_ATTEMPT * max_attempts
+    nearest_node = _NearestNode(nodes, sq_norms)
     d = _BLOCK
     while accepted < n_configs and attempts < max_attempts and outside < max_draws:
         if d == _BLOCK:
             draws, is_local, picks, d = rng.random((_BLOCK, k)), rng.random(_BLOCK) < local, rng.random(_BLOCK), 0
             offsets = rng.normal(0.0, step, (_BLOCK, k))
+            known_sq, known_index = nearest_node.block(draws, accepted)
+            known_count = accepted
+            known_radius = radius[known_index]
+            outside_known = (known_sq > known_radius * known_radius) & ~is_local
+        if outside_known[d] and accepted == known_count and radius[known_index[d]] == known_radius[d]:
+            d += 1  # outside its nearest node's domain, as found for the whole block
+            outside += 1
+            continue
         if is_local[d]:  # near a node drawn uniformly from the tree
             target = np.clip(nodes[int(picks[d] * accepted)] + offsets[d], 0.0, 1.0)
+            nearest = nearest_node(target, accepted)
         else:
             target = draws[d]
+            nearest = nearest_node(target, accepted, (known_sq[d], known_index[d], known_count))
         d += 1
-        sq = sq_norms[:accepted] - 2.0 * (nodes[:accepted] @ target)
-        nearest = int(np.argmin(sq))
         base = nodes[nearest]
         delta = target - base
         dist = float(np.sqrt(delta @ delta))

@@ -30,7 +30,7 @@ from models.errors import LarynxSimError, ParameterError
 from models.kinematics import SheathKinematics
 from models.scene import build_sheath_only_scene
 from models.sheath_spec import SheathModelOptions
-from sim.coverage_picture import _gl_context
+from sim.coverage_picture import gl_context
 from sim.sheath_sim import SheathSimulator
 
 BACKGROUND_RGB = [0.12, 0.13, 0.15]  # plain dark backdrop; the Nitinol renders bright
@@ -88,7 +88,7 @@ def _model(design: Design, width: int, height: int) -> tuple[mujoco.MjModel, flo
     return spec.compile(), extent
 
 
-def _check_size(width: int, height: int) -> None:
+def check_size(width: int, height: int) -> None:
     if not (isinstance(width, int) and isinstance(height, int) and 32 <= width <= 8192
             and 32 <= height <= 8192):
         raise ParameterError(f"photo size {width!r} x {height!r} is not allowed: must be integers "
@@ -103,7 +103,7 @@ def render_sheath_side(design: Design, displacement_m: float, width: int = 480, 
     With `calibration`, the sheath is the calibrated one (its pre-curvature) driven
     through the calibration's tendon gain (past its full closure nothing moves);
     without, dl must lie in 0..full closure. RenderError where no GL backend works."""
-    _check_size(width, height)
+    check_size(width, height)
     if calibration is not None:
         if not (isinstance(displacement_m, (int, float)) and math.isfinite(displacement_m)
                 and displacement_m >= 0.0):
@@ -126,7 +126,7 @@ def render_sheath_side(design: Design, displacement_m: float, width: int = 480, 
 
 def _render(model: mujoco.MjModel, data: mujoco.MjData, width: int, height: int) -> np.ndarray:
     """RGB (height, width, 3) uint8 from the `photo` camera: visual geoms only."""
-    context = _gl_context(width, height)
+    context = gl_context(width, height)
     mjr = None
     try:
         mjr = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_100)

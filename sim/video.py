@@ -62,7 +62,7 @@ def _quiet_stderr():
         os.close(saved)
 
 
-def _check_video_args(fps, width, height) -> tuple[float, int, int]:
+def check_video_args(fps, width, height) -> tuple[float, int, int]:
     if isinstance(fps, bool) or not isinstance(fps, numbers.Real) or not (math.isfinite(fps)
                                                                         and 0.0 < fps <= MAX_FPS):
         raise ParameterError(f"fps {fps!r} is not allowed: must be > 0 and <= {MAX_FPS:g} [1/s]")
@@ -124,7 +124,7 @@ def write_video(path: str | os.PathLike, frames: Iterable[np.ndarray], fps: floa
                 height: int) -> VideoInfo:
     """Write (height, width, 3) uint8 RGB `frames` as an MP4 at `fps` [1/s] to `path`,
     atomically; at least one frame. Returns what was written."""
-    fps, width, height = _check_video_args(fps, width, height)
+    fps, width, height = check_video_args(fps, width, height)
     path = Path(path)
     if path.suffix.lower() != ".mp4":
         raise ParameterError(f"video path '{path}' is not allowed: must end in .mp4")

@@ -91,12 +91,14 @@ def test_video_has_every_frame_moving_and_not_blank(video, short):
     assert not [p for p in path.parent.iterdir() if p != path]  # no temporary file left
 
 
-def test_still_at_the_end_is_the_last_video_frame(video, short, tmp_path, capsys):
+def test_still_at_the_end_is_the_last_video_frame(video, short, tmp_path, capsys, monkeypatch):
     path = tmp_path / "end.png"
+    monkeypatch.setattr("sys.stderr.isatty", lambda: True)  # a terminal: the progress bar shows
     assert main(["render", "--trajectory", str(short), "--camera", "external", "--still", str(path),
-                 "--quiet", *SIZE]) == 0
-    stdout = capsys.readouterr().out
-    assert stdout.count("\n") == 1 and "t = 1.000 s" in stdout
+                 *SIZE]) == 0
+    captured = capsys.readouterr()
+    assert captured.out.count("\n") == 1 and "t = 1.000 s" in captured.out
+    assert "physics" in captured.err and "1000/1000" in captured.err
     still, frames = _read_png(path), _read_video(video[0])
     assert still.shape == (H, W, 3) and still.std() > 10.0
     # Same physics at the same instant: where the picture moves (the codec shifts the rest
@@ -161,6 +163,14 @@ def test_coverage_map_of_another_mesh_is_refused(phantom_scenes, tmp_path, capsy
     assert "5 faces" in err and str(len(phantom_scenes["steerable"].anatomy.scored.faces)) in err
     err = _refused(capsys, ["render", "--coverage", str(tmp_path), "--still", str(tmp_path / "x.png")], tmp_path)
     assert "phantom-1_steerable.ply" in err and "other.ply" in err
+
+
+def test_a_trajectory_failing_in_playback_leaves_no_video(gl, tmp_path, capsys):
+    (tmp_path / "far.csv").write_text("t_s,tendon_mm\n0,0\n1,5\n")
+    err = _refused(capsys, ["render", "--trajectory", str(tmp_path / "far.csv"), "--out", str(tmp_path / "x.mp4"),
+                            "--fps", str(FPS), *SIZE], tmp_path)
+    assert "tendon_mm = 5" in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["far.csv"]
 
 
 def test_unknown_camera_is_refused_by_argparse(tmp_path, capsys):

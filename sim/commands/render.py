@@ -17,8 +17,8 @@ from __future__ import annotations
 
 import argparse
 import math
-import sys
 from pathlib import Path
+import sys
 
 import numpy as np
 
@@ -182,17 +182,17 @@ def _render_scene(args: argparse.Namespace, design, calibration) -> int:
     import mujoco
 
     from sim.controller import calibrated_description
-    from sim.rendering import SceneRenderer, _check_size
+    from sim.rendering import SceneRenderer, check_size
     from sim.scene_builder import build, load_scene_anatomy
     from sim.trajectory import frame_times, load_trajectory, play
-    from sim.video import _check_video_args, write_video
+    from sim.video import check_video_args, write_video
 
     width, height = args.width or SCENE_SIZE[0], args.height or SCENE_SIZE[1]
     fps = DEFAULT_FPS if args.fps is None else args.fps
     camera, fiber = args.camera or DEFAULT_CAMERA, args.fiber or DEFAULT_FIBER
-    _check_size(width, height)
+    check_size(width, height)
     if args.out is not None:
-        _check_video_args(fps, width, height)
+        check_video_args(fps, width, height)
     trajectory = load_trajectory(args.trajectory or DEFAULT_TRAJECTORY)
     time_s = trajectory.duration if args.time_s is None else args.time_s
     if not (math.isfinite(time_s) and 0.0 <= time_s <= trajectory.duration):

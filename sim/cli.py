@@ -264,6 +264,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except LarynxSimError as exc:
         print(f"larynx-sim {args.command}: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except BrokenPipeError:  # the reader (e.g. `| head`) left: stop quietly, as Unix tools do
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 1
 
 
 if __name__ == "__main__":

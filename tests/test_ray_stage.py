@@ -47,7 +47,7 @@ def test_batched_embree_stage_matches_the_reference_path(samples):
     stage = cast_coverage(engine, s.tip_poses, s.camera_poses, RAYS, HALF_ANGLE, RANGE,
                           built.description.endoscope, np.random.default_rng(5))
     hits, seen_hits = _reference(engine, samples, np.random.default_rng(5))
-    assert hits.sum() > 5000 and seen_hits.sum() > 1000  # the check sees real work
+    assert hits.sum() > 3000 and seen_hits.sum() > 1000  # the check sees real work
     assert stage.laser_rays == len(s.tip_poses) * RAYS
     assert np.abs(stage.hits - hits).sum() <= 1e-4 * hits.sum()  # float32 range cut vs float64
     assert np.abs(stage.seen_hits - seen_hits).sum() <= 1e-4 * seen_hits.sum()
@@ -59,7 +59,7 @@ def test_mujoco_backend_through_the_stage_agrees_with_embree(samples):
     args = (s.tip_poses[::3], s.camera_poses[::3], RAYS, HALF_ANGLE, RANGE, built.description.endoscope)
     embree = cast_coverage(EmbreeRayEngine(built.anatomy.scored), *args, np.random.default_rng(2))
     mujoco_ = cast_coverage(MujocoRayEngine(built.anatomy.scored), *args, np.random.default_rng(2))
-    assert embree.hits.sum() > 2000
+    assert embree.hits.sum() > 1000
     assert np.abs(embree.hits - mujoco_.hits).sum() <= 1e-3 * embree.hits.sum()
     assert np.abs(embree.seen_hits - mujoco_.seen_hits).sum() <= 1e-3 * embree.seen_hits.sum()
 

@@ -90,7 +90,8 @@ def build_endoscope_spec(design: EndoscopeDesign = EndoscopeDesign(), timestep: 
     hinge_range = [-design.max_curvature * seg, design.max_curvature * seg]
 
     base = spec.worldbody.add_body(name="base")
-    shaft = base.add_body(name="shaft")
+    # The physician's hand and the airway carry the scope: no sag under its own weight.
+    shaft = base.add_body(name="shaft", gravcomp=1.0)
     shaft.add_joint(name="advance", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0, 0, 1],
                     range=[0.0, design.max_advance], limited=mujoco.mjtLimited.mjLIMITED_TRUE,
                     damping=[50.0, 0, 0], armature=1.0)
@@ -104,7 +105,7 @@ def build_endoscope_spec(design: EndoscopeDesign = EndoscopeDesign(), timestep: 
 
     parent, offset = shaft, seg / 2.0
     for i in range(n):
-        body = parent.add_body(name=segment_name(i), pos=[0, 0, offset])
+        body = parent.add_body(name=segment_name(i), pos=[0, 0, offset], gravcomp=1.0)
         body.add_joint(name=f"{segment_name(i)}_hinge", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0, 1, 0],
                        range=hinge_range, limited=mujoco.mjtLimited.mjLIMITED_TRUE,
                        damping=[0.01, 0, 0], armature=1e-4)
@@ -145,7 +146,7 @@ def _add_actuators(spec: mujoco.MjSpec, design: EndoscopeDesign) -> None:
     for name, target, kp, ctrl, g in (
         ("advance", "advance", 2000.0, [0.0, design.max_advance], 1.0),
         ("roll", "roll", 2.0, [-design.max_roll, design.max_roll], 1.0),
-        ("curvature", f"{segment_name(0)}_hinge", 2e-4, [-design.max_curvature, design.max_curvature], gear),
+        ("curvature", f"{segment_name(0)}_hinge", 1e-3, [-design.max_curvature, design.max_curvature], gear),
     ):
         act = spec.add_actuator(name=name, trntype=mujoco.mjtTrn.mjTRN_JOINT, target=target)
         act.set_to_position(kp=kp)

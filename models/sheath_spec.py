@@ -50,6 +50,11 @@ class SheathModelOptions:
     mount: InstrumentMount | None = None
 
 
+def in_channel_name(index: int) -> str:
+    """Name of the equality that holds notch `index` straight inside the channel."""
+    return f"{notch_name(index)}_in_channel"
+
+
 def notch_name(index: int) -> str:
     """`notch_01` for index 0: zero-padded, 1-based."""
     return f"notch_{index + 1:02d}"
@@ -164,6 +169,13 @@ def build_sheath_spec(design: Design, options: SheathModelOptions = SheathModelO
     _add_tendon_servo(spec, rest_length, kin.tendon_full_closure)
     if options.mount is not None:
         add_carriage_actuators(spec, options.mount)
+        # The working channel holds the notches still inside it straight: one joint
+        # equality per notch, off here; sim.controller switches it on while inside.
+        for i in range(n):
+            held = spec.add_equality(name=in_channel_name(i), type=mujoco.mjtEq.mjEQ_JOINT,
+                                     name1=f"{notch_name(i)}_hinge", data=[0.0] * 12, active=False)
+            held.solref = [2.0 * dt, 1.0]  # as stiff as the step allows: the tendon pulls hard
+            held.solimp = [0.99, 0.999, 0.001, 0.5, 2.0]
     spec.add_key(name="home", qpos=[0.0] * carriage + [kin.rest_notch_angle] * n,
                  ctrl=[0.0] * (1 + carriage))
     return spec

@@ -15,6 +15,10 @@ commanded past the displacement at which the bent section's mean radius reaches 
 fiber's bend limit (design.fiber.min_bend_radius); for the paper's design the sheath
 closes at 6.85 mm > 6 mm, so only tighter designs meet that clamp.
 
+Notches behind the channel exit are held straight by their `in_channel` joint
+equalities (models.sheath_spec), switched each step from the carriage's advance: the
+endoscope itself does not collide with the instrument.
+
 Calibration (models.calibration): a commanded displacement drives the model's tendon
 by calibration.model_displacement(dl, design), and the sheath carries the measured
 pre-curvature, so the scene must be built from `calibrated_description(...)`.
@@ -33,6 +37,7 @@ from models.calibration import TendonCalibration
 from models.design import Design
 from models.errors import ParameterError
 from models.kinematics import SheathKinematics
+from models.sheath_spec import in_channel_name
 from sim.configuration import ConfigurationBox
 from sim.scene_builder import BuiltScene, SceneDescription
 
@@ -125,6 +130,13 @@ class Controller:
         model_limit = min(bend_limited_displacement(design), model_box.upper[3]) if steerable else 0.0
         self.tendon_limit = model_limit / self._gain
         self.start = self.box.check(self.commanded(built.start_configuration)).copy()
+        self.held_equalities = None
+        if steerable:  # notch equalities, on while the notch is behind the channel exit
+            s = design.sheath
+            self.held_equalities = np.array([built.model.equality(f"instrument/{in_channel_name(i)}").id
+                                   for i in range(s.n_notches)])
+            self._notch_z = s.notch_height / 2 + np.arange(s.n_notches) * (s.notch_height + s.notch_spacing)
+            self._advance = int(built.model.jnt_qposadr[built.model.joint("instrument/advance").id])
         self.reset()
 
     def commanded(self, q_model) -> np.ndarray:
@@ -167,6 +179,8 @@ class Controller:
         reach = self.rates * self.dt
         self.setpoint = self.setpoint + np.clip(self.target - self.setpoint, -reach, reach)
         data.ctrl[:] = self.configurator.ctrl(self.model_configuration(self.setpoint))
+        if self.held_equalities is not None:
+            data.eq_active[self.held_equalities] = data.qpos[self._advance] + self._notch_z < 0.0
 
     def step(self, data: mujoco.MjData, nstep: int = 1) -> None:
         """`nstep` physics steps, each after `update`."""

@@ -28,7 +28,7 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 import csv
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 from importlib import resources
 import io
@@ -111,6 +111,12 @@ class Trajectory:
                     raise ParameterError(
                         f"{self._where(k)} (t_s = {self.times[k]:g}): {VALUE_KEYS[i]} = {value / f:g} is not "
                         f"allowed: must be in [{box.lower[i] / f:g}, {box.upper[i] / f:g}] {_UNITS[i]}")
+
+    def without(self, components: np.ndarray) -> Trajectory:
+        """A copy with the components of q marked in `components` (6,) bool left out."""
+        values = self.values.copy()
+        values[:, np.asarray(components, dtype=bool)] = np.nan
+        return replace(self, values=values)
 
     @cached_property
     def _knots(self) -> tuple[tuple[np.ndarray, np.ndarray] | None, ...]:
@@ -244,10 +250,13 @@ def play(built: BuiltScene, trajectory: Trajectory, fps: float, calibration: Ten
     passed in brings its own calibration and `calibration` is not used. data: defaults
     to built.new_data() (the `start` keyframe). Missing degrees of freedom hold the
     controller's setpoint at the start. The first frame (t = 0) is the state before any
-    step. Raises ParameterError before the first step when a keyframe is outside the
+    step. A fixed degree of freedom (the traditional fiber's tendon) ignores its
+    keyframes. Raises ParameterError before the first step when a keyframe is outside the
     controller's box, SimulationError when the physics diverges.
     """
     controller = controller or Controller(built, calibration)
+    # A degree of freedom the instrument lacks (the traditional fiber's tendon) is ignored.
+    trajectory = trajectory.without(controller.box.lower == controller.box.upper)
     trajectory.check(controller.box)
     times = frame_times(trajectory, fps)
     data = data if data is not None else built.new_data()

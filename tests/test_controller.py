@@ -173,3 +173,21 @@ def test_calibration_sets_the_settled_bend_angle(phantom_scenes):
     # the commanded range reaches the calibrated closure: 1.713 mm / 0.7
     assert controller.box.upper[3] == pytest.approx(
         SheathKinematics(built.description.design.sheath).tendon_full_closure / 0.7, rel=1e-9)
+
+
+def test_notches_inside_the_channel_stay_straight(scene):
+    """Fiber pulled back 10 mm: notches 1-7 are behind the channel exit and held by their
+    equalities, so the tendon closes only the three outside (about 10.7 deg each)."""
+    data = scene.new_data()
+    mujoco.mj_resetDataKeyframe(scene.model, data, scene.model.key("start").id)
+    controller = Controller(scene)
+    q = controller.start.copy()
+    q[3], q[5] = 0.5e-3, -10e-3
+    controller.reset()
+    controller.set_target(q)
+    controller.step(data, 4000)
+    angles = np.array([data.qpos[scene.model.jnt_qposadr[scene.model.joint(f"instrument/{notch_name(i)}_hinge").id]]
+                       for i in range(10)])
+    assert np.all(np.abs(np.degrees(angles[:7])) < 0.2)
+    assert np.all(np.degrees(angles[7:]) > 9.5)
+    assert data.eq_active[controller.held_equalities].tolist() == [1] * 7 + [0] * 3

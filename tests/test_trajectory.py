@@ -182,3 +182,20 @@ def test_scan_touches_the_tissue_no_more_than_lightly(scan):
     frames, _ = scan
     assert max(f["depth"] for f in frames) < 0.2e-3
 
+
+
+def test_a_degree_of_freedom_the_instrument_lacks_is_ignored(phantom_scenes):
+    """phantom-scan bends the tendon; the traditional fiber has none (box [0, 0]): it plays,
+    and its tendon target stays 0 while the other keyframes still drive it."""
+    from sim.controller import Controller
+    from sim.trajectory import load_trajectory, play
+
+    built = phantom_scenes["traditional"]
+    controller = Controller(built)
+    trajectory = load_trajectory("phantom-scan")
+    last = None
+    for t, data in play(built, trajectory, fps=2, controller=controller):
+        last = t
+        assert controller.setpoint[3] == 0.0
+    assert last == pytest.approx(trajectory.duration)
+    assert controller.setpoint[2] > 5e-3  # the scope advance keyframes still apply

@@ -1,10 +1,12 @@
-"""Writing coverage results: a per-face PLY map, CSV tables and area summaries.
+"""Coverage results on disk: a per-face PLY map (written and read back), CSV tables and
+area summaries.
 
 The PLY map opens in MeshLab and ParaView: vertices in millimetres (stated in a header
 comment), one face element with `vertex_indices`, the per-face scalars `hits` and
 `covered`, `quality` (= hits; MeshLab reads it as face quality) and a per-face colour
 (both programs show it; ParaView's PLY reader and MeshLab skip `hits` and `covered`,
-which trimesh and plyfile read). Every file is written to a temporary file in the target
+which plyfile reads; trimesh keeps them only in private metadata, hence
+`read_coverage_ply`). Every file is written to a temporary file in the target
 folder and renamed into place, so nothing is half-written. Inside, everything is SI.
 """
 
@@ -19,7 +21,7 @@ import numpy as np
 
 from models.anatomy import TriangleMesh, face_mask
 from models.cache import atomic_write_bytes
-from models.errors import ParameterError
+from models.errors import InputFileError, ParameterError
 from models.units import M_PER_MM
 
 CM2_PER_M2 = 1.0e4  # 1 m^2 = (100 cm)^2
@@ -135,3 +137,75 @@ def coverage_areas(mesh: TriangleMesh, covered: np.ndarray, regions: np.ndarray 
     result["regions"] = {name: {"area_cm2": float(reached[i]), "scored_area_cm2": float(scored[i])}
                          for i, name in enumerate(names)}
     return result
+
+
+_PLY_TYPES = {"char": "i1", "int8": "i1", "uchar": "u1", "uint8": "u1", "short": "i2", "int16": "i2",
+              "ushort": "u2", "uint16": "u2", "int": "i4", "int32": "i4", "uint": "u4", "uint32": "u4",
+              "float": "f4", "float32": "f4", "double": "f8", "float64": "f8"}
+_PLY_FORMATS = {"binary_little_endian": "<", "binary_big_endian": ">", "ascii": None}
+
+
+def _ply_header(handle, source: str) -> tuple[str | None, list[tuple[str, int, list[tuple]]]]:
+    """Byte order ('<', '>' or None for ascii) and elements [(name, count, properties)]
+    of a PLY header; a property is (name, type) or (name, count type, item type)."""
+    if handle.readline().strip() != b"ply":
+        raise InputFileError(f"{source}: not a PLY file (no 'ply' on its first line)")
+    order, elements = "", []
+    for _ in range(10_000):
+        words = handle.readline().decode("ascii", "replace").split()
+        if not words or words[0] in ("comment", "obj_info"):
+            continue
+        if words[0] == "end_header":
+            if order == "":
+                raise InputFileError(f"{source}: PLY header has no format line")
+            return order, elements
+        if words[0] == "format" and len(words) >= 2 and words[1] in _PLY_FORMATS:
+            order = _PLY_FORMATS[words[1]]
+        elif words[0] == "element" and len(words) == 3 and words[2].isdigit():
+            elements.append((words[1], int(words[2]), []))
+        elif words[0] == "property" and elements and len(words) == 3 and words[1] in _PLY_TYPES:
+            elements[-1][2].append((words[2], _PLY_TYPES[words[1]]))
+        elif (words[0] == "property" and elements and len(words) == 5 and words[1] == "list"
+              and words[2] in _PLY_TYPES and words[3] in _PLY_TYPES):
+            elements[-1][2].append((words[4], _PLY_TYPES[words[2]], _PLY_TYPES[words[3]]))
+        else:
+            raise InputFileError(f"{source}: PLY header line {' '.join(words)!r} is not understood")
+    raise InputFileError(f"{source}: PLY header has no end_header")
+
+
+def read_coverage_ply(path: str | Path) -> np.ndarray:
+    """(F,) bool: the per-face `covered` property of a binary triangle PLY, as written by
+    analysis.coverage_map.write_coverage_ply."""
+    source = str(path)
+    try:
+        with open(path, "rb") as handle:
+            order, elements = _ply_header(handle, source)
+            body = handle.read()
+    except FileNotFoundError:
+        raise InputFileError(f"coverage map {source!r} does not exist") from None
+    except OSError as exc:
+        raise InputFileError(f"coverage map {source!r} cannot be read ({exc})") from None
+    names = [name for name, _, _ in elements]
+    if "face" not in names or "covered" not in [p[0] for p in elements[names.index("face")][2]]:
+        raise InputFileError(f"{source}: no per-face 'covered' property (a coverage map from "
+                             "`larynx-sim coverage` has one)")
+    if order is None:
+        raise InputFileError(f"{source}: ascii PLY is not supported; pass the binary map that "
+                             "`larynx-sim coverage` writes")
+    offset = 0
+    for name, count, props in elements:
+        fields = [(p[0], order + p[1]) if len(p) == 2 else (p[0], [("n", p[1]), ("i", order + p[2], (3,))])
+                  for p in props]
+        if name != "face" and any(len(p) == 3 for p in props):
+            raise InputFileError(f"{source}: list property in PLY element {name!r} is not supported")
+        dtype = np.dtype(fields)
+        if len(body) < offset + count * dtype.itemsize:
+            raise InputFileError(f"{source}: PLY file is shorter than its header says")
+        if name == "face":
+            faces = np.frombuffer(body, dtype=dtype, count=count, offset=offset)
+            for p in props:
+                if len(p) == 3 and np.any(faces[p[0]]["n"] != 3):
+                    raise InputFileError(f"{source}: only triangle faces are supported")
+            return faces["covered"] != 0
+        offset += count * dtype.itemsize
+    raise AssertionError("unreachable")

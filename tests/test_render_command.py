@@ -8,11 +8,10 @@ import cv2
 import numpy as np
 import pytest
 
-from analysis.coverage_map import write_coverage_ply
+from analysis.coverage_map import read_coverage_ply, write_coverage_ply
 from models.anatomy import TriangleMesh
 from models.errors import InputFileError
 from sim.cli import main
-from sim.commands.render import read_ply_covered
 from sim.rendering import RenderError, SceneRenderer
 from sim.trajectory import frame_times, load_trajectory
 
@@ -138,13 +137,13 @@ def test_ply_reader_reads_what_the_coverage_command_writes(tmp_path):
     mesh = TriangleMesh(vertices=np.eye(3) * 1e-3, faces=np.array([[0, 1, 2]] * 5))
     covered = np.array([True, False, True, True, False])
     write_coverage_ply(tmp_path / "map.ply", mesh, np.arange(5), covered)
-    np.testing.assert_array_equal(read_ply_covered(tmp_path / "map.ply"), covered)
+    np.testing.assert_array_equal(read_coverage_ply(tmp_path / "map.ply"), covered)
     (tmp_path / "ascii.ply").write_text("ply\nformat ascii 1.0\nelement face 0\nproperty uchar covered\n"
                                         "end_header\n")
     with pytest.raises(InputFileError, match="ascii"):
-        read_ply_covered(tmp_path / "ascii.ply")
+        read_coverage_ply(tmp_path / "ascii.ply")
     with pytest.raises(InputFileError, match="does not exist"):
-        read_ply_covered(tmp_path / "missing.ply")
+        read_coverage_ply(tmp_path / "missing.ply")
 
 
 def _refused(capsys, argv, folder):

@@ -22,6 +22,7 @@ import sys
 
 import numpy as np
 
+from analysis.coverage_map import read_coverage_ply
 from models.errors import InputFileError, ParameterError
 from sim.cli_options import add_anatomy_options, add_calibration_option, add_design_option, scene_description
 
@@ -34,78 +35,6 @@ _SCENE_FLAGS = (("anatomy", "--anatomy"), ("units", "--units"), ("entry_mm", "--
                 ("toward_mm", "--toward-mm"), ("trajectory", "--trajectory"), ("camera", "--camera"),
                 ("out", "--out"), ("fps", "--fps"), ("time_s", "--time-s"), ("fiber", "--fiber"),
                 ("no_beam", "--no-beam"), ("coverage", "--coverage"))
-_PLY_TYPES = {"char": "i1", "int8": "i1", "uchar": "u1", "uint8": "u1", "short": "i2", "int16": "i2",
-              "ushort": "u2", "uint16": "u2", "int": "i4", "int32": "i4", "uint": "u4", "uint32": "u4",
-              "float": "f4", "float32": "f4", "double": "f8", "float64": "f8"}
-_PLY_FORMATS = {"binary_little_endian": "<", "binary_big_endian": ">", "ascii": None}
-
-
-def _ply_header(handle, source: str) -> tuple[str | None, list[tuple[str, int, list[tuple]]]]:
-    """Byte order ('<', '>' or None for ascii) and elements [(name, count, properties)]
-    of a PLY header; a property is (name, type) or (name, count type, item type)."""
-    if handle.readline().strip() != b"ply":
-        raise InputFileError(f"{source}: not a PLY file (no 'ply' on its first line)")
-    order, elements = "", []
-    for _ in range(10_000):
-        words = handle.readline().decode("ascii", "replace").split()
-        if not words or words[0] in ("comment", "obj_info"):
-            continue
-        if words[0] == "end_header":
-            if order == "":
-                raise InputFileError(f"{source}: PLY header has no format line")
-            return order, elements
-        if words[0] == "format" and len(words) >= 2 and words[1] in _PLY_FORMATS:
-            order = _PLY_FORMATS[words[1]]
-        elif words[0] == "element" and len(words) == 3 and words[2].isdigit():
-            elements.append((words[1], int(words[2]), []))
-        elif words[0] == "property" and elements and len(words) == 3 and words[1] in _PLY_TYPES:
-            elements[-1][2].append((words[2], _PLY_TYPES[words[1]]))
-        elif (words[0] == "property" and elements and len(words) == 5 and words[1] == "list"
-              and words[2] in _PLY_TYPES and words[3] in _PLY_TYPES):
-            elements[-1][2].append((words[4], _PLY_TYPES[words[2]], _PLY_TYPES[words[3]]))
-        else:
-            raise InputFileError(f"{source}: PLY header line {' '.join(words)!r} is not understood")
-    raise InputFileError(f"{source}: PLY header has no end_header")
-
-
-def read_ply_covered(path: str | Path) -> np.ndarray:
-    """(F,) bool: the per-face `covered` property of a binary triangle PLY, as written by
-    analysis.coverage_map.write_coverage_ply."""
-    source = str(path)
-    try:
-        with open(path, "rb") as handle:
-            order, elements = _ply_header(handle, source)
-            body = handle.read()
-    except FileNotFoundError:
-        raise InputFileError(f"coverage map {source!r} does not exist") from None
-    except OSError as exc:
-        raise InputFileError(f"coverage map {source!r} cannot be read ({exc})") from None
-    names = [name for name, _, _ in elements]
-    if "face" not in names or "covered" not in [p[0] for p in elements[names.index("face")][2]]:
-        raise InputFileError(f"{source}: no per-face 'covered' property (a coverage map from "
-                             "`larynx-sim coverage` has one)")
-    if order is None:
-        raise InputFileError(f"{source}: ascii PLY is not supported; pass the binary map that "
-                             "`larynx-sim coverage` writes")
-    offset = 0
-    for name, count, props in elements:
-        fields = [(p[0], order + p[1]) if len(p) == 2 else (p[0], [("n", p[1]), ("i", order + p[2], (3,))])
-                  for p in props]
-        if name != "face" and any(len(p) == 3 for p in props):
-            raise InputFileError(f"{source}: list property in PLY element {name!r} is not supported")
-        dtype = np.dtype(fields)
-        if len(body) < offset + count * dtype.itemsize:
-            raise InputFileError(f"{source}: PLY file is shorter than its header says")
-        if name == "face":
-            faces = np.frombuffer(body, dtype=dtype, count=count, offset=offset)
-            for p in props:
-                if len(p) == 3 and np.any(faces[p[0]]["n"] != 3):
-                    raise InputFileError(f"{source}: only triangle faces are supported")
-            return faces["covered"] != 0
-        offset += count * dtype.itemsize
-    raise AssertionError("unreachable")
-
-
 def coverage_mask(source: str, anatomy_name: str, fiber: str, n_faces: int) -> tuple[np.ndarray, Path]:
     """The covered faces of `source` (a coverage output folder, whose `<anatomy>_<fiber>.ply`
     is taken, or a PLY file) and the file read; refused unless it has n_faces faces."""
@@ -116,7 +45,7 @@ def coverage_mask(source: str, anatomy_name: str, fiber: str, n_faces: int) -> t
             found = ", ".join(sorted(p.name for p in Path(source).glob("*.ply"))) or "none"
             raise InputFileError(f"--coverage folder {source!r} has no {path.name} for {anatomy_name} with the "
                                  f"{fiber} fiber (PLY maps there: {found}); pass one with --coverage FILE.ply")
-    covered = read_ply_covered(path)
+    covered = read_coverage_ply(path)
     if len(covered) != n_faces:
         raise ParameterError(f"coverage map {str(path)!r} has {len(covered)} faces but the scored surface of "
                              f"{anatomy_name} has {n_faces}: it is a map of another anatomy")

@@ -56,9 +56,13 @@ def _embree_visible(engine: EmbreeRayEngine, cameras_local: np.ndarray, views: n
     cos_angle = np.einsum("ij,ij->i", v, views) / np.where(dist > 0.0, dist, 1.0)
     seen = ((dist >= endoscope.camera_near * 1e3) & (dist <= endoscope.camera_far * 1e3)
             & (cos_angle >= math.cos(0.5 * endoscope.camera_fov)))
+    # Unnormalised directions: Embree's t is then the fraction of the way to the point.
+    if seen.all():
+        first = engine.first_faces_local(cameras_local, v, 1.0 - eps_mm / dist)
+        return (first == -1) | (first == faces), len(seen)
     idx = np.flatnonzero(seen)
     if len(idx):
-        first = engine.first_faces_local(cameras_local[idx], v[idx] / dist[idx, None], dist[idx] - eps_mm)
+        first = engine.first_faces_local(cameras_local[idx], v[idx], 1.0 - eps_mm / dist[idx])
         seen[idx] = (first == -1) | (first == faces[idx])
     return seen, len(idx)
 
@@ -81,25 +85,27 @@ def cast_coverage(engine: RayEngine, tip_poses: np.ndarray, camera_poses: np.nda
         tips = tip_poses[start:start + BATCH]
         k = len(tips)
         local = laser_directions(rays * k, half_angle, rng).reshape(k, rays, 3)
-        directions = np.matmul(local, tips[:, :3, :3].transpose(0, 2, 1)).reshape(-1, 3)
+        rotations = tips[:, :3, :3].transpose(0, 2, 1)
         config = np.repeat(np.arange(start, start + k), rays)
         if fast:
+            directions = np.matmul(local, rotations.astype(np.float32)).reshape(-1, 3)
             o_local = np.repeat(engine.to_local(tips[:, :3, 3]), rays, axis=0)
-            directions = directions.astype(np.float32)
             face, t_mm = engine.first_hits_local(o_local, directions, laser_range * 1e3)
             ok = face >= 0
             face, config = face[ok], config[ok]
             point_local = o_local[ok] + t_mm[ok, None] * directions[ok]
         else:
+            directions = np.matmul(local, rotations).reshape(-1, 3)
             reached = engine.first_hits(np.repeat(tips[:, :3, 3], rays, axis=0), directions, laser_range)
             ok = reached.hit
             face, config, point = reached.face[ok], config[ok], reached.point[ok]
         hits += np.bincount(face, minlength=faces)
         if camera_check is None and fast:
-            own = config - start
+            per_config = np.bincount(config - start, minlength=k)  # config is sorted
             cameras = camera_poses[start:start + k]
-            seen, cast = _embree_visible(engine, engine.to_local(cameras[:, :3, 3])[own],
-                                         cameras[:, :3, 2].astype(np.float32)[own], point_local, face, endoscope)
+            seen, cast = _embree_visible(engine, np.repeat(engine.to_local(cameras[:, :3, 3]), per_config, axis=0),
+                                         np.repeat(cameras[:, :3, 2].astype(np.float32), per_config, axis=0),
+                                         point_local, face, endoscope)
             camera_rays += cast
             seen_hits += np.bincount(face[seen], minlength=faces)
             continue

@@ -21,6 +21,7 @@ from scipy.spatial.transform import Rotation
 
 from models.csv_table import read_csv_table
 from models.errors import InputFileError, ParameterError
+from models.input_files import read_text
 
 MIN_PAIRS = 4
 POINT_COLUMNS = ("x_mm", "y_mm", "z_mm")
@@ -112,12 +113,9 @@ def rigid_matrix(values, source: str = "matrix") -> np.ndarray:
 def load_registration(path: str | Path) -> np.ndarray:
     """The 4x4 phantom -> mesh transform [m] from the JSON of `larynx-sim register`."""
     path = Path(path)
+    text = read_text(path, "registration file")
     try:
-        document = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise InputFileError(f"registration file {str(path)!r} does not exist") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputFileError(f"registration file {str(path)!r} cannot be read ({exc})") from None
+        document = json.loads(text)
     except json.JSONDecodeError as exc:
         raise InputFileError(f"registration file {str(path)!r} is not JSON ({exc})") from None
     if not isinstance(document, dict) or "matrix" not in document:

@@ -23,12 +23,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 import math
 from pathlib import Path
-import tomllib
 
 import tomli_w
 
 from models.design import Design
 from models.errors import InputFileError, ParameterError
+from models.input_files import parse_toml, read_text
 from models.kinematics import SheathKinematics
 
 SECTION = "calibration"
@@ -86,10 +86,7 @@ class TendonCalibration:
 
 def calibration_from_toml(text: str, source: str = "<string>") -> TendonCalibration:
     """Parse a calibration from TOML text (see the module docstring)."""
-    try:
-        doc = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise InputFileError(f"{source}: not valid TOML ({exc})") from None
+    doc = parse_toml(text, source)
     table = doc.get(SECTION)
     if not isinstance(table, dict) or set(doc) != {SECTION}:
         raise InputFileError(f"{source}: must hold exactly one table [{SECTION}]")
@@ -108,11 +105,4 @@ def calibration_from_toml(text: str, source: str = "<string>") -> TendonCalibrat
 
 def load_calibration(path: str | Path) -> TendonCalibration:
     """Read a calibration TOML file."""
-    path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputFileError(f"calibration file {str(path)!r} does not exist") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputFileError(f"calibration file {str(path)!r} cannot be read ({exc})") from None
-    return calibration_from_toml(text, source=str(path))
+    return calibration_from_toml(read_text(path, "calibration file"), source=str(path))

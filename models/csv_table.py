@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from models.errors import InputFileError, ParameterError
+from models.input_files import read_text
 
 
 @dataclass(frozen=True)
@@ -58,12 +59,7 @@ def read_csv_table(path: str | Path, required: Sequence[str], optional: Sequence
     Cells are stripped of surrounding spaces; an empty cell is an error; a file with
     no data row is an error."""
     source = str(path)
-    try:
-        text = Path(path).read_text(encoding="utf-8-sig")
-    except FileNotFoundError:
-        raise InputFileError(f"{what} {source!r} does not exist") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputFileError(f"{what} {source!r} cannot be read ({exc})") from None
+    text = read_text(path, what, encoding="utf-8-sig")
     reader = csv.reader(text.splitlines())
     header = next(reader, None)
     if header is None or not any(cell.strip() for cell in header):

@@ -11,12 +11,12 @@ from dataclasses import dataclass, field, replace
 from functools import cached_property
 import math
 from pathlib import Path
-import tomllib
 from typing import Any
 
 import tomli_w
 
-from models.errors import InputFileError, ParameterError
+from models.errors import ParameterError
+from models.input_files import parse_toml, read_text
 from models.section import notch_section
 from models.units import M_PER_MM
 
@@ -249,10 +249,7 @@ def design_to_toml(design: Design) -> str:
 
 def design_from_toml(text: str, source: str = "<string>") -> Design:
     """Parse a design from TOML text; tables and keys left out keep their defaults."""
-    try:
-        doc = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise InputFileError(f"{source}: not valid TOML ({exc})") from None
+    doc = parse_toml(text, source)
     unknown = sorted(set(doc) - {"sheath", "fiber"})
     if unknown:
         raise ParameterError(f"{source}: unknown table [{unknown[0]}]; allowed: [sheath], [fiber]")
@@ -267,11 +264,4 @@ def load_design(path: str | Path | None) -> Design:
     """Read a design TOML file (mm, deg); None gives the paper's design."""
     if path is None:
         return Design()
-    path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputFileError(f"design file {str(path)!r} does not exist") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputFileError(f"design file {str(path)!r} cannot be read ({exc})") from None
-    return design_from_toml(text, source=str(path))
+    return design_from_toml(read_text(path, "design file"), source=str(path))

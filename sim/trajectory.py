@@ -34,13 +34,13 @@ from importlib import resources
 import io
 import math
 from pathlib import Path
-import tomllib
 
 import mujoco
 import numpy as np
 
 from models.calibration import TendonCalibration
 from models.errors import InputFileError, LarynxSimError, ParameterError
+from models.input_files import parse_toml, read_text
 from sim.configuration import ConfigurationBox
 from sim.controller import Controller
 from sim.scene_builder import BuiltScene
@@ -168,10 +168,7 @@ def _from_records(records: list[tuple[int, dict]], name: str, description: str =
 
 def trajectory_from_toml(text: str, source: str = "<string>") -> Trajectory:
     """Parse a TOML trajectory (see the module docstring)."""
-    try:
-        doc = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise InputFileError(f"{source}: not valid TOML ({exc})") from None
+    doc = parse_toml(text, source)
     unknown = sorted(set(doc) - {"trajectory", "keyframe"})
     if unknown:
         raise ParameterError(f"{source}: unknown table [{unknown[0]}]; allowed: [trajectory], [[keyframe]]")
@@ -223,12 +220,7 @@ def load_trajectory(name_or_path: str | Path) -> Trajectory:
     if path.suffix.lower() not in (".toml", ".csv"):
         raise InputFileError(f"trajectory {text_name!r} is neither a shipped one "
                              f"({', '.join(shipped_trajectories())}) nor a .toml or .csv file")
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputFileError(f"trajectory file {text_name!r} does not exist") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputFileError(f"trajectory file {text_name!r} cannot be read ({exc})") from None
+    text = read_text(path, "trajectory file")
     parse = trajectory_from_csv if path.suffix.lower() == ".csv" else trajectory_from_toml
     return parse(text, source=text_name)
 

@@ -107,8 +107,6 @@ def cmd_coverage(args: argparse.Namespace) -> int:
     import datetime
     import math
     from pathlib import Path
-    import shutil
-    import tempfile
 
     from analysis.coverage_map import coverage_areas, write_coverage_csv, write_coverage_ply
     from analysis.coverage_report import RUN_COLUMNS, coverage_table, run_record
@@ -116,6 +114,7 @@ def cmd_coverage(args: argparse.Namespace) -> int:
     from sim.coverage import CoverageJob, CoverageParams
     from sim.coverage_picture import RenderError, render_coverage_png
     from sim.machine import versions
+    from sim.output_folder import check_output, staged_output
     from sim.scene_builder import load_scene_anatomy
 
     params = CoverageParams(configs=args.configs, rays=args.rays, divergence=math.radians(args.divergence_deg),
@@ -133,9 +132,7 @@ def cmd_coverage(args: argparse.Namespace) -> int:
         design = calibration.apply(design)  # its pre-curvature; the gain only rescales the tendon axis
     jobs = [CoverageJob(scene_description(args, a, f, design), params) for a in anatomies for f in fibers]
     workers = args.workers or min(len(jobs), os.cpu_count() or 1)
-    out = Path(args.out or Path("results") / datetime.datetime.now().strftime("%Y%m%d-%H%M%S"))
-    if out.exists() and not out.is_dir():
-        raise LarynxSimError(f"--out {str(out)!r} exists and is not a directory")
+    out = check_output(args.out or Path("results") / datetime.datetime.now().strftime("%Y%m%d-%H%M%S"))
 
     bar = None
     if not args.quiet and sys.stderr.isatty():
@@ -159,9 +156,7 @@ def cmd_coverage(args: argparse.Namespace) -> int:
                                      "intercept_deg": math.degrees(calibration.intercept)}
     document = {"runs": records, "parameters": parameters, "versions": versions()}
 
-    out.parent.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
-    try:
+    with staged_output(out) as staging:
         (staging / "coverage.json").write_text(json.dumps(document, indent=2) + "\n", encoding="utf-8")
         write_coverage_csv(staging / "coverage.csv", [{k: r[k] for k in RUN_COLUMNS} for r in records], RUN_COLUMNS)
         for (anatomy, run), record in zip(maps, records):
@@ -171,11 +166,6 @@ def cmd_coverage(args: argparse.Namespace) -> int:
                 render_coverage_png(staging / f"{stem}.png", anatomy.scored, run.covered)
             except RenderError as exc:  # no GL on this machine: everything but the picture
                 print(f"larynx-sim coverage: warning: no picture for {stem}: {exc}", file=sys.stderr)
-        out.mkdir(exist_ok=True)
-        for item in staging.iterdir():
-            os.replace(item, out / item.name)
-    finally:
-        shutil.rmtree(staging, ignore_errors=True)
 
     if args.json:
         print_json(document)

@@ -1,8 +1,8 @@
 """How well MuJoCo's hull contacts match the real tissue surface.
 
 Ground truth for one configuration: points sampled on the surface of every collision
-cylinder of the instrument out of the working channel (the part checked against
-tissue) are tested against the real triangles; the
+cylinder of the instrument out of the working channel and of the endoscope from its
+base on (the parts checked against tissue) are tested against the real triangles; the
 configuration collides when any point lies on the tissue side of the surface. The
 tissue side is behind the nearest face, judged by its normal pointing into the
 airway (`lumen_side_normals`). Rates: false free = truth collides, MuJoCo says free
@@ -26,7 +26,7 @@ class CollisionAccuracy:
     """Counts over a sweep of configurations."""
 
     configurations: int  # judged ones
-    skipped: int  # wrapped around the entry-side end, or channel exit inside tissue
+    skipped: int  # wrapped around the entry-side end
     truth_collisions: int
     false_free: int
     false_collision: int
@@ -159,15 +159,15 @@ def sweep(built, configurations: np.ndarray, side: SurfaceSide) -> CollisionAccu
     data = mujoco.MjData(model)
     instrument, scope = collision_cylinders(model, "instrument/"), collision_cylinders(model, "endoscope/")
     truth_count = false_free = false_collision = skipped = 0
+    exit_site, base = model.site("endoscope/channel_exit").id, model.body("endoscope/base").id
     for q in configurations:
         mujoco_says = configurator.query(data, q).collides
         points = cylinder_surface_points(model, data, instrument)
-        exit_site = model.site("endoscope/channel_exit").id
         points = points[(points - data.site_xpos[exit_site]) @ data.site_xmat[exit_site].reshape(3, 3)[:, 2] > 0]
-        if side.behind(data.site_xpos[exit_site][None, :])[0]:
-            skipped += 1  # the (unchecked) endoscope put the channel exit inside the tissue
-            continue
-        if side.wraps_around_entry_end(np.concatenate([points, cylinder_surface_points(model, data, scope)])):
+        scope_points = cylinder_surface_points(model, data, scope)
+        scope_points = scope_points[(scope_points - data.xpos[base]) @ data.xmat[base].reshape(3, 3)[:, 2] > 0]
+        points = np.concatenate([points, scope_points])
+        if side.wraps_around_entry_end(points):
             skipped += 1
             continue
         truth = bool(side.behind(points).any())

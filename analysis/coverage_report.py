@@ -1,61 +1,123 @@
-"""Coverage results as the JSON document, the CSV rows and the paper-style table."""
+"""Coverage results as the JSON document, the CSV rows and the paper-style table.
+
+A run record holds all three areas of one run (laser-reached, paper, strict; cm2, in
+total and per region) and `area_cm2`, the run's protocol's. The summary groups runs by
+anatomy and fiber and gives, per area and region, the mean and the sample standard
+deviation over seeds (0 for one seed).
+"""
 
 from __future__ import annotations
 
+import math
+
+import numpy as np
+
 from analysis.tables import format_table
 
-RUN_COLUMNS = ["anatomy", "fiber", "configs", "rays_per_config", "seed", "area_cm2", "scored_area_cm2",
-               "faces_reached"]
+MEASURES = ("laser", "paper", "strict")
+RUN_COLUMNS = ["anatomy", "fiber", "protocol", "configs", "rays_per_config", "seed", "area_cm2", "laser_cm2",
+               "paper_cm2", "strict_cm2", "scored_area_cm2", "faces_covered", "attempts"]
+SUMMARY_COLUMNS = ["anatomy", "fiber", "region", "protocol", "seeds", "area_cm2_mean", "area_cm2_std",
+                   "laser_cm2_mean", "laser_cm2_std", "paper_cm2_mean", "paper_cm2_std", "strict_cm2_mean",
+                   "strict_cm2_std", "scored_area_cm2"]
 
 
-def run_record(run, areas: dict) -> dict:
-    """One entry of `runs`: what ran, the areas (cm2) and the timings (keys end in _s)."""
+def run_record(run, areas: dict[str, dict], checkpoints: dict[int, dict[str, dict]] | None = None) -> dict:
+    """One entry of `runs`: what ran, the three areas (cm2, `areas[measure]` from
+    analysis.coverage_map.coverage_areas), per region, and the timings (keys end in _s)."""
     job = run.job
+    protocol = job.params.protocol
+    headline = areas[protocol]
     record = {
         "anatomy": run.anatomy_name,
         "anatomy_source": job.description.anatomy,
         "fiber": job.description.instrument,
+        "protocol": protocol,
         "configs": job.params.configs,
         "rays_per_config": job.params.rays,
         "seed": job.params.seed,
-        "area_cm2": round(areas["area_cm2"], 6),
-        "scored_area_cm2": round(areas["scored_area_cm2"], 6),
-        "faces_reached": int(areas["faces_reached"]),
-        "regions": {name: {k: round(v, 6) for k, v in values.items()} for name, values in areas["regions"].items()},
+        "beam_cone_deg": round(math.degrees(run.beam_cone), 6),
+        "area_cm2": round(headline["area_cm2"], 6),
+        **{f"{m}_cm2": round(areas[m]["area_cm2"], 6) for m in MEASURES},
+        "scored_area_cm2": round(headline["scored_area_cm2"], 6),
+        "faces_covered": int(headline["faces_reached"]),
+        "attempts": int(run.attempts),
+        "regions": {name: {**{f"{m}_cm2": round(areas[m]["regions"][name]["area_cm2"], 6) for m in MEASURES},
+                           "area_cm2": round(values["area_cm2"], 6),
+                           "scored_area_cm2": round(values["scored_area_cm2"], 6)}
+                    for name, values in headline["regions"].items()},
         "rejections": {k: int(v) for k, v in sorted(run.rejections.items())},
     }
+    if checkpoints:
+        record["convergence"] = [{"configs": n, **{f"{m}_cm2": round(values[m]["area_cm2"], 6) for m in MEASURES}}
+                                 for n, values in sorted(checkpoints.items())]
     record.update({key: round(value, 3) for key, value in run.timings.items()})
     return record
 
 
-def coverage_table(records: list[dict]) -> str:
-    """Rows: anatomy (then its regions); columns: traditional and steerable cm2, ratio."""
-    by_anatomy: dict[str, dict[str, dict]] = {}
+def _mean_std(values: list[float]) -> tuple[float, float]:
+    arr = np.asarray(values, dtype=float)
+    return float(arr.mean()), float(arr.std(ddof=1)) if len(arr) > 1 else 0.0
+
+
+def summarize(records: list[dict]) -> list[dict]:
+    """Per anatomy, fiber and region (None: the whole surface), the mean and standard
+    deviation over the runs' seeds of every area, in the order runs first appear."""
+    groups: dict[tuple[str, str], list[dict]] = {}
     for r in records:
-        by_anatomy.setdefault(r["anatomy"], {})[r["fiber"]] = r
-    fibers = [f for f in ("traditional", "steerable") if any(f in runs for runs in by_anatomy.values())]
-    headers = ["anatomy / region"] + [f"{f}_cm2" for f in fibers] + ["scored_cm2"]
+        groups.setdefault((r["anatomy"], r["fiber"]), []).append(r)
+    rows = []
+    for (anatomy, fiber), runs in groups.items():
+        for region in [None] + list(runs[0]["regions"]):
+            pick = (lambda r, k: r[k]) if region is None else (lambda r, k: r["regions"][region][k])
+            row = {"anatomy": anatomy, "fiber": fiber, "region": region, "protocol": runs[0]["protocol"],
+                   "seeds": [r["seed"] for r in runs]}
+            for key in ("area", "laser", "paper", "strict"):
+                mean, std = _mean_std([pick(r, f"{key}_cm2") for r in runs])
+                row[f"{key}_cm2_mean"], row[f"{key}_cm2_std"] = round(mean, 6), round(std, 6)
+            row["scored_area_cm2"] = pick(runs[0], "scored_area_cm2")
+            rows.append(row)
+    return rows
+
+
+def summary_csv_rows(summary: list[dict]) -> list[dict]:
+    """The summary as flat CSV rows (region "" for the whole surface, seeds joined by ;)."""
+    return [{**row, "region": row["region"] or "", "seeds": ";".join(map(str, row["seeds"]))} for row in summary]
+
+
+def coverage_table(summary: list[dict]) -> str:
+    """Rows: anatomy (then its regions); columns: traditional and steerable cm2 under the
+    protocol (mean +- std over seeds where there are several), the laser-reached and
+    the other protocol's areas, the scored area, the steerable/traditional ratio."""
+    cells: dict[tuple[str, str | None], dict[str, dict]] = {}
+    for row in summary:
+        cells.setdefault((row["anatomy"], row["region"]), {})[row["fiber"]] = row
+    fibers = [f for f in ("traditional", "steerable") if any(f in c for c in cells.values())]
+    protocol = summary[0]["protocol"] if summary else "paper"
+    other = "strict" if protocol == "paper" else "paper"
+    several = any(len(row["seeds"]) > 1 for row in summary)
+    headers = (["anatomy / region"] + [f"{f}_cm2" for f in fibers] + [f"{f}_laser_cm2" for f in fibers]
+               + [f"{f}_{other}_cm2" for f in fibers] + ["scored_cm2"])
     if len(fibers) == 2:
         headers.append("steerable/traditional")
-    rows = []
-    for anatomy, runs in by_anatomy.items():
-        rows.append(_row(anatomy, [runs.get(f) for f in fibers], None))
-        regions = next(iter(runs.values()))["regions"]
-        for region in regions:
-            rows.append(_row(f"  {region}", [runs.get(f) for f in fibers], region))
-    return format_table(headers, rows)
-
-
-def _row(label: str, runs: list, region: str | None) -> list[str]:
-    def area(run, key):
-        if run is None:
-            return None
-        return run[key] if region is None else run["regions"][region][key]
-
-    values = [area(r, "area_cm2") for r in runs]
-    scored = next(area(r, "scored_area_cm2") for r in runs if r is not None)
-    row = [label] + ["-" if v is None else f"{v:.2f}" for v in values] + [f"{scored:.2f}"]
-    if len(runs) == 2:
-        trad, steer = values
-        row.append(f"{steer / trad:.2f}x" if trad and steer is not None else "-")
-    return row
+    lines = []
+    for (anatomy, region), runs in cells.items():
+        label = anatomy if region is None else f"  {region}"
+        row = [label]
+        for key in ("area", "laser", other):
+            for f in fibers:
+                r = runs.get(f)
+                if r is None:
+                    row.append("-")
+                elif several and key == "area":
+                    row.append(f"{r[f'{key}_cm2_mean']:.2f} +- {r[f'{key}_cm2_std']:.2f}")
+                else:
+                    row.append(f"{r[f'{key}_cm2_mean']:.2f}")
+        row.append(f"{next(iter(runs.values()))['scored_area_cm2']:.2f}")
+        if len(fibers) == 2:
+            trad, steer = runs.get("traditional"), runs.get("steerable")
+            ok = trad is not None and steer is not None and trad["area_cm2_mean"] > 0
+            row.append(f"{steer['area_cm2_mean'] / trad['area_cm2_mean']:.2f}x" if ok else "-")
+        lines.append(row)
+    title = f"protocol: {protocol}" + (f" (mean +- std over {len(summary[0]['seeds'])} seeds)" if several else "")
+    return title + "\n" + format_table(headers, lines)

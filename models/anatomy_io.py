@@ -3,7 +3,9 @@
 A spec is one of:
 - a built-in phantom name (``models.phantom.PHANTOM_NAMES``);
 - a folder with ``anatomy.toml`` and ``tissue.stl`` (and optionally
-  ``tissue_cropped.stl``, the scored surface), or that ``anatomy.toml`` itself;
+  ``tissue_cropped.stl``, the scored surface), or ``anatomy.toml`` with only
+  ``tissue_cropped.stl`` (it is then the collision surface too), or that
+  ``anatomy.toml`` itself;
 - a bare mesh file (.stl, .obj, .ply), with the entry pose from ``--entry-mm`` and
   ``--toward-mm`` [mm].
 Lengths in files are in the file's units (mm or m); the Anatomy is SI [m].
@@ -106,8 +108,8 @@ def _from_folder(folder: Path, units: str | None, entry_mm, toward_mm) -> Anatom
     where = f"anatomy file '{toml_path}'"
     if not toml_path.is_file():
         raise InputFileError(f"anatomy folder '{folder}' has no {TOML_NAME}")
-    if not (folder / TISSUE_NAME).is_file():
-        raise InputFileError(f"anatomy folder '{folder}' has no {TISSUE_NAME}")
+    if not (folder / TISSUE_NAME).is_file() and not (folder / SCORED_NAME).is_file():
+        raise InputFileError(f"anatomy folder '{folder}' has neither {TISSUE_NAME} nor {SCORED_NAME}")
     try:
         cfg = tomllib.loads(toml_path.read_text(encoding="utf-8"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
@@ -120,9 +122,12 @@ def _from_folder(folder: Path, units: str | None, entry_mm, toward_mm) -> Anatom
         raise InputFileError(f"{where}: units = {file_units!r} is not allowed: use 'mm' or 'm'")
     units = file_units if units is None else units
     scale = check_units(units)
-    tissue = load_mesh(folder / TISSUE_NAME, units)
     scored_path = folder / SCORED_NAME
-    scored = load_mesh(scored_path, units) if scored_path.is_file() else tissue
+    scored = load_mesh(scored_path, units) if scored_path.is_file() else None
+    # A folder with only the cropped surface (larynx2_c2): that open surface is both the
+    # collision surface and the scored one.
+    tissue = load_mesh(folder / TISSUE_NAME, units) if (folder / TISSUE_NAME).is_file() else scored
+    scored = tissue if scored is None else scored
     if (entry_mm is None) != (toward_mm is None):
         raise ParameterError(f"give both --entry-mm and --toward-mm, or neither, for '{folder}'")
     if entry_mm is not None:

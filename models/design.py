@@ -67,11 +67,13 @@ class _TomlMixin:
 
     SECTION: str
     KEYS: dict[str, _Key]
+    OPTIONAL: tuple[str, ...] = ()  # fields that may be None (left out of the file)
 
     def _validate_numbers(self) -> None:
         for attr, key in self.KEYS.items():
             value = getattr(self, attr)
-            _check_number(self.SECTION, key, value)
+            if value is not None or attr not in self.OPTIONAL:
+                _check_number(self.SECTION, key, value)
 
     def _positive(self, *attrs: str) -> None:
         for attr in attrs:
@@ -84,6 +86,8 @@ class _TomlMixin:
         table: dict[str, Any] = {}
         for attr, key in self.KEYS.items():
             value = getattr(self, attr)
+            if value is None:
+                continue
             table[key.toml] = key.from_si(value) if key.integer else round(key.from_si(value), 12)
         return table
 
@@ -153,7 +157,9 @@ class SheathDesign(_TomlMixin):
                 f"sheath.n_notches = {self.n_notches} is not allowed: must be between 1 and 100"
             )
         self._positive("notch_width", "notch_spacing", "notch_height", "outer_diameter",
-                       "inner_diameter", "end_cap_length", "youngs_modulus", "density")
+                       "inner_diameter", "youngs_modulus", "density")
+        if not self.end_cap_length >= 0.0:
+            raise _fail(self.SECTION, self.KEYS["end_cap_length"], self.end_cap_length, "must be >= 0")
         if not self.inner_diameter < self.outer_diameter:
             raise _fail(self.SECTION, self.KEYS["inner_diameter"], self.inner_diameter,
                         f"must be < outer_diameter_mm = {self.outer_diameter / M_PER_MM:g}")
@@ -188,8 +194,11 @@ class FiberDesign(_TomlMixin):
 
     core_diameter, cladding_diameter [m]; numerical_aperture [-];
     min_bend_radius: smallest bend radius the fiber survives [m] (6 mm, paper);
-    beam_divergence: full cone angle alpha of the beam [rad]. The paper uses 40 deg;
-        2 asin(NA) = 60 deg is the geometric limit of the FP200ERT (lab code).
+    beam_divergence: full cone angle alpha of the beam [rad], or None for the fiber's
+        own, 2 asin(NA) (60 deg for the FP200ERT, the lab code's laserFOV for this
+        fiber, which reproduces Table II; the paper's text says 40 deg once without
+        saying for which fiber). A measured value may be given; it must not exceed
+        2 asin(NA), which a bare fiber cannot (facts.md, "Which cone for which fiber").
     """
 
     SECTION = "fiber"
@@ -200,12 +209,13 @@ class FiberDesign(_TomlMixin):
         "min_bend_radius": _Key("min_bend_radius_mm", "mm"),
         "beam_divergence": _Key("beam_divergence_deg", "deg"),
     }
+    OPTIONAL = ("beam_divergence",)
 
     core_diameter: float = 0.200e-3
     cladding_diameter: float = 0.225e-3
     numerical_aperture: float = 0.50
     min_bend_radius: float = 6.0e-3
-    beam_divergence: float = math.radians(40.0)
+    beam_divergence: float | None = None
 
     def __post_init__(self) -> None:
         self._validate_numbers()
@@ -216,9 +226,43 @@ class FiberDesign(_TomlMixin):
         if not 0.0 < self.numerical_aperture <= 1.0:
             raise _fail(self.SECTION, self.KEYS["numerical_aperture"], self.numerical_aperture,
                         "must be in (0, 1]")
+        if self.beam_divergence is not None:
+            limit = 2.0 * math.asin(self.numerical_aperture)
+            if not 0.0 < self.beam_divergence <= limit * (1.0 + 1e-9):
+                raise _fail(self.SECTION, self.KEYS["beam_divergence"], self.beam_divergence,
+                            f"must be in (0, {math.degrees(limit):.6g}] deg: a fiber of NA "
+                            f"{self.numerical_aperture:g} diverges at most 2 asin(NA)")
+
+    @property
+    def beam_cone(self) -> float:
+        """The beam's full cone angle [rad]: `beam_divergence`, else 2 asin(NA)."""
+        if self.beam_divergence is not None:
+            return self.beam_divergence
+        return 2.0 * math.asin(self.numerical_aperture)
+
+
+@dataclass(frozen=True)
+class TraditionalFiberDesign(_TomlMixin):
+    """The clinical bare fiber of the traditional approach (lab code: an Endostat fiber).
+
+    diameter: outer diameter [m] (lab code: 0.6 mm);
+    beam_divergence: full cone angle of its beam [rad] (lab code: laserFOV = 40 deg).
+    """
+
+    SECTION = "traditional_fiber"
+    KEYS = {
+        "diameter": _Key("diameter_mm", "mm"),
+        "beam_divergence": _Key("beam_divergence_deg", "deg"),
+    }
+
+    diameter: float = 0.6e-3
+    beam_divergence: float = math.radians(40.0)
+
+    def __post_init__(self) -> None:
+        self._validate_numbers()
+        self._positive("diameter")
         if not 0.0 < self.beam_divergence < math.pi:
-            raise _fail(self.SECTION, self.KEYS["beam_divergence"], self.beam_divergence,
-                        "must be in (0, 180) deg")
+            raise _fail(self.SECTION, self.KEYS["beam_divergence"], self.beam_divergence, "must be in (0, 180) deg")
 
 
 @dataclass(frozen=True)
@@ -227,6 +271,7 @@ class Design:
 
     sheath: SheathDesign = field(default_factory=SheathDesign)
     fiber: FiberDesign = field(default_factory=FiberDesign)
+    traditional: TraditionalFiberDesign = field(default_factory=TraditionalFiberDesign)
 
     def __post_init__(self) -> None:
         if not self.fiber.cladding_diameter < self.sheath.inner_diameter:
@@ -240,28 +285,55 @@ class Design:
         """A copy with some sheath fields changed (SI values)."""
         return replace(self, sheath=replace(self.sheath, **changes))
 
+    def beam_cone(self, instrument: str) -> float:
+        """Full cone angle [rad] of the beam of `instrument` ("steerable": the sheath's
+        fiber; "traditional": the clinical bare fiber)."""
+        return self.fiber.beam_cone if instrument == "steerable" else self.traditional.beam_divergence
+
+    def to_toml_tables(self) -> dict[str, dict[str, Any]]:
+        """The design as TOML tables in file units."""
+        return {name: getattr(self, attr).to_toml_table() for name, attr in _TABLES.items()}
+
+
+# TOML table -> Design attribute.
+_TABLES = {"sheath": "sheath", "fiber": "fiber", "traditional_fiber": "traditional"}
+
+# The lab framework's model of the prototype (facts.md): cut depth 0.935 mm and no end
+# cap, so the sheath is n (h + u) = 15 mm long. The paper protocol's default design.
+LAB_DESIGN = Design(sheath=SheathDesign(notch_width=0.935e-3, end_cap_length=0.0))
+
 
 def design_to_toml(design: Design) -> str:
     """The design as TOML text, in mm and deg."""
-    return tomli_w.dumps({"sheath": design.sheath.to_toml_table(),
-                          "fiber": design.fiber.to_toml_table()})
+    return tomli_w.dumps(design.to_toml_tables())
 
 
-def design_from_toml(text: str, source: str = "<string>") -> Design:
-    """Parse a design from TOML text; tables and keys left out keep their defaults."""
+def design_from_toml(text: str, source: str = "<string>", base: Design | None = None) -> Design:
+    """Parse a design from TOML text; tables and keys left out keep their values in
+    `base` (default: the paper's design)."""
+    base = Design() if base is None else base
     doc = parse_toml(text, source)
-    unknown = sorted(set(doc) - {"sheath", "fiber"})
+    unknown = sorted(set(doc) - set(_TABLES))
     if unknown:
-        raise ParameterError(f"{source}: unknown table [{unknown[0]}]; allowed: [sheath], [fiber]")
-    for name in ("sheath", "fiber"):
-        if not isinstance(doc.get(name, {}), dict):
+        raise ParameterError(f"{source}: unknown table [{unknown[0]}]; allowed: "
+                             + ", ".join(f"[{name}]" for name in _TABLES))
+    parts = {}
+    for name, attr in _TABLES.items():
+        table = doc.get(name, {})
+        if not isinstance(table, dict):
             raise ParameterError(f"{source}: {name} must be a table [{name}]")
-    return Design(sheath=SheathDesign.from_toml_table(doc.get("sheath", {})),
-                  fiber=FiberDesign.from_toml_table(doc.get("fiber", {})))
+        current = getattr(base, attr)
+        merged = {**current.to_toml_table(), **table}
+        if name == "fiber" and "numerical_aperture" in table and "beam_divergence_deg" not in table:
+            merged.pop("beam_divergence_deg", None)  # a new NA gets its own cone
+        parts[attr] = type(current).from_toml_table(merged)
+    return Design(**parts)
 
 
-def load_design(path: str | Path | None) -> Design:
-    """Read a design TOML file (mm, deg); None gives the paper's design."""
+def load_design(path: str | Path | None, base: Design | None = None) -> Design:
+    """Read a design TOML file (mm, deg) over `base` (default: the paper's design);
+    None gives `base`."""
+    base = Design() if base is None else base
     if path is None:
-        return Design()
-    return design_from_toml(read_text(path, "design file"), source=str(path))
+        return base
+    return design_from_toml(read_text(path, "design file"), source=str(path), base=base)

@@ -1,11 +1,13 @@
 """The flexible laryngoscope (Pentax VNL-1570STK): design values and MjSpec builder.
 
-Values from the lab code (facts.md). The bending section is a chain of hinges about
-the local y axis, coupled by equality constraints so all share one curvature kappa
-[1/m]: each hinge turns kappa L / N. Frames: `base` sits where the bending section
-starts at zero advance, z along the scope axis; the scope bends toward +x, where the
-working channel is; the camera sits on the opposite side (-x). Names carry no prefix;
-the scene attaches this spec with the prefix `endoscope/`.
+Values from the lab framework (facts.md). The bending section is a chain of hinges
+about the local y axis, coupled by equality constraints so all share one curvature
+kappa [1/m]: each hinge turns kappa L / N, which follows the constant-curvature arc of
+models.endoscope_kinematics within 0.05 mm. Frames: `base` sits `base_offset` behind
+the anatomy's entry point, z along the scope axis (models.scene); the scope bends
+toward +x; with the lab's bending plane ("across") the camera sits at -y and the
+working channel at +y on the tip face. Names carry no prefix; the scene attaches this
+spec with the prefix `endoscope/`.
 """
 
 from __future__ import annotations
@@ -16,18 +18,29 @@ import math
 import mujoco
 
 from models.errors import ParameterError
-from models.mjcf_defaults import COLLISION_GROUP, ENDOSCOPE_BIT, INSTRUMENT_BIT, add_default_classes, new_spec
+from models.mjcf_defaults import ENDOSCOPE_BIT, add_default_classes, new_spec, split_span
 
 SCOPE_RGBA = [0.12, 0.12, 0.14, 1.0]
 
 
+BENDING_PLANES = ("across", "along")  # relative to the line from the camera to the channel
+
+
 @dataclass(frozen=True)
 class EndoscopeDesign:
-    """Pentax VNL-1570STK as the lab code models it. Lengths [m], angles [rad].
+    """Pentax VNL-1570STK as the lab framework models it (facts.md). Lengths [m], angles [rad].
 
-    The bending section and straight tip are the 28.2 mm / 13.4 mm variant of the lab
-    code, the one the anatomies' entry poses were made with (41.6 mm from the base to
-    the tip face); the other script has 25.71 mm / 11.43 mm.
+    bending_length, tip_length: the constant-curvature bending section and the straight
+        tip after it (the lab's kinematics: 25.71 and 11.43 mm).
+    base_offset: how far behind the anatomy's entry point the base sits on the entry
+        axis (the lab's 41.6 mm = 13.4 + 28.2, the lengths of its other script; so at
+        zero advance the tip face is base_offset - bending_length - tip_length = 4.46 mm
+        behind the entry point).
+    bending_plane: "across" (the lab's: the scope bends in its x-z plane, the camera sits
+        at -y and the channel at +y on the tip face) or "along" (camera at -x, channel
+        at +x, in the bending plane).
+    camera_near, camera_far: the camera's useful range (3-50 mm). The paper protocol
+        applies no near limit (the lab's test); the strict one does.
     """
 
     outer_diameter: float = 5.38e-3
@@ -37,24 +50,28 @@ class EndoscopeDesign:
     camera_fov: float = math.radians(85.0)
     camera_near: float = 3e-3
     camera_far: float = 50e-3
-    bending_length: float = 28.2e-3
-    tip_length: float = 13.4e-3
+    bending_length: float = 25.71e-3
+    tip_length: float = 11.43e-3
+    base_offset: float = 41.6e-3
+    bending_plane: str = "across"
     max_curvature: float = 1.0 / 25e-3  # min bend radius 25 mm
     max_roll: float = math.radians(100.0)
     max_advance: float = 20e-3
     n_segments: int = 10
-    shaft_length: float = 30e-3  # modelled length behind the bending section
 
     def __post_init__(self) -> None:
         for name in ("outer_diameter", "channel_diameter", "bending_length", "tip_length",
-                     "max_curvature", "max_roll", "max_advance", "shaft_length", "camera_fov"):
+                     "max_curvature", "max_roll", "max_advance", "camera_fov", "base_offset"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ParameterError(f"endoscope.{name} = {value!r} is not allowed: must be finite and > 0")
         if not 1 <= self.n_segments <= 50:
             raise ParameterError(f"endoscope.n_segments = {self.n_segments} is not allowed: must be 1-50")
-        if not self.camera_near < self.camera_far:
-            raise ParameterError("endoscope.camera_near must be < camera_far")
+        if not 0.0 <= self.camera_near < self.camera_far:
+            raise ParameterError("endoscope.camera_near must be >= 0 and < camera_far")
+        if self.bending_plane not in BENDING_PLANES:
+            raise ParameterError(f"endoscope.bending_plane = {self.bending_plane!r} is not allowed: "
+                                 f"one of {', '.join(BENDING_PLANES)}")
 
     @property
     def radius(self) -> float:
@@ -70,8 +87,23 @@ class EndoscopeDesign:
         """z of the tip face in the last bending body's frame [m]."""
         return self.segment_length / 2.0 + self.tip_length
 
+    @property
+    def camera_position_on_tip_face(self) -> tuple[float, float, float]:
+        """Camera centre in the tip-face frame [m]."""
+        if self.bending_plane == "across":
+            return (0.0, -self.camera_offset, 0.0)
+        return (-self.camera_offset, 0.0, 0.0)
 
-TIP_PROBE_RADIUS = 0.1e-3  # [m], small: a point test against the hulls
+    @property
+    def channel_position_on_tip_face(self) -> tuple[float, float, float]:
+        """Working-channel centre in the tip-face frame [m]."""
+        if self.bending_plane == "across":
+            return (0.0, self.channel_offset, 0.0)
+        return (self.channel_offset, 0.0, 0.0)
+
+
+SHAFT_VISUAL_LENGTH = 40e-3  # [m] of scope drawn behind the bending section
+SHAFT_PIECE = 1e-3  # [m] collision pieces of the shaft; those behind the base are not checked
 
 
 def segment_name(index: int) -> str:
@@ -80,9 +112,13 @@ def segment_name(index: int) -> str:
 
 
 def build_endoscope_spec(design: EndoscopeDesign = EndoscopeDesign(), timestep: float = 1e-3) -> mujoco.MjSpec:
-    """The scope: `shaft` (joints `advance`, `roll`), `bend_NN` bodies with coupled
+    """The scope: `base` (where the lab framework puts it), `shaft` (joints `roll`,
+    `advance`: the straight section from the base), `bend_NN` bodies with coupled
     hinges, the `camera` at the tip face and the `channel_exit` site where an
-    instrument attaches (z along the channel)."""
+    instrument attaches (z along the channel). Collision geoms (group 3) touch tissue
+    hulls, never the instrument; the shaft's collision pieces reach `max_advance` back
+    from the bending section, so that at every advance they cover the scope from the
+    base on (sim.configuration ignores the pieces behind the base)."""
     spec = new_spec("endoscope", timestep)
     classes = add_default_classes(spec)
     classes.collision.geom.contype, classes.collision.geom.conaffinity = ENDOSCOPE_BIT, 0
@@ -92,16 +128,19 @@ def build_endoscope_spec(design: EndoscopeDesign = EndoscopeDesign(), timestep: 
     base = spec.worldbody.add_body(name="base")
     # The physician's hand and the airway carry the scope: no sag under its own weight.
     shaft = base.add_body(name="shaft", gravcomp=1.0)
-    shaft.add_joint(name="advance", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0, 0, 1],
-                    range=[0.0, design.max_advance], limited=mujoco.mjtLimited.mjLIMITED_TRUE,
-                    damping=[50.0, 0, 0], armature=1.0)
     shaft.add_joint(name="roll", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0, 0, 1],
                     range=[-design.max_roll, design.max_roll], limited=mujoco.mjtLimited.mjLIMITED_TRUE,
                     damping=[0.05, 0, 0], armature=1e-3)
-    for cls in (classes.visual, classes.collision):
-        shaft.add_geom(default=cls, type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[r, design.shaft_length / 2, 0],
-                       pos=[0, 0, -design.shaft_length / 2], rgba=SCOPE_RGBA if cls is classes.visual else None,
-                       mass=0.02 if cls is classes.collision else None)
+    shaft.add_joint(name="advance", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0, 0, 1],
+                    range=[0.0, design.max_advance], limited=mujoco.mjtLimited.mjLIMITED_TRUE,
+                    damping=[50.0, 0, 0], armature=1.0)
+    shaft.add_geom(default=classes.visual, type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+                   size=[r, SHAFT_VISUAL_LENGTH / 2, 0], pos=[0, 0, -SHAFT_VISUAL_LENGTH / 2], rgba=SCOPE_RGBA)
+    pieces = split_span(-design.max_advance, 0.0, SHAFT_PIECE)
+    for piece, (z0, z1) in enumerate(pieces):
+        shaft.add_geom(name=f"shaft_collision_{piece:02d}", default=classes.collision,
+                       type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[r, (z1 - z0) / 2, 0], pos=[0, 0, (z0 + z1) / 2],
+                       mass=0.02 / len(pieces))
 
     parent, offset = shaft, seg / 2.0
     for i in range(n):
@@ -122,18 +161,14 @@ def build_endoscope_spec(design: EndoscopeDesign = EndoscopeDesign(), timestep: 
 
     tip = parent
     fovy = math.degrees(design.camera_fov)
+    cx, cy, _ = design.camera_position_on_tip_face
+    hx, hy, _ = design.channel_position_on_tip_face
     # MuJoCo cameras look along their -z: x kept, y flipped, so the view is along +z.
-    tip.add_camera(name="camera", pos=[-design.camera_offset, 0, design.tip_face],
-                   xyaxes=[1, 0, 0, 0, -1, 0], fovy=fovy)
-    tip.add_site(name="camera", pos=[-design.camera_offset, 0, design.tip_face], size=[0.3e-3, 0, 0], group=4)
-    tip.add_site(name="channel_exit", pos=[design.channel_offset, 0, design.tip_face],
-                 size=[design.channel_diameter / 2, 0, 0], group=4)
-    # Probes: the scope body is not checked against tissue, but its tip face (camera
-    # lens, channel exit) must be in the air; these points touch tissue hulls only.
-    for name, x in (("camera_probe", -design.camera_offset), ("channel_probe", design.channel_offset)):
-        tip.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[TIP_PROBE_RADIUS, 0, 0],
-                     pos=[x, 0, design.tip_face - TIP_PROBE_RADIUS], contype=INSTRUMENT_BIT, conaffinity=0,
-                     group=COLLISION_GROUP, density=0.0, rgba=[1, 0.5, 0, 0.6])
+    tip.add_camera(name="camera", pos=[cx, cy, design.tip_face], xyaxes=[1, 0, 0, 0, -1, 0], fovy=fovy)
+    tip.add_site(name="camera", pos=[cx, cy, design.tip_face], size=[0.3e-3, 0, 0], group=4)
+    tip.add_site(name="tip_face", pos=[0, 0, design.tip_face], size=[0.3e-3, 0, 0], group=4)
+    tip.add_site(name="channel_exit", pos=[hx, hy, design.tip_face], size=[design.channel_diameter / 2, 0, 0],
+                 group=4)
 
     _add_actuators(spec, design)
     return spec

@@ -16,3 +16,8 @@ class ParameterError(LarynxSimError, ValueError):
 
 class InputFileError(LarynxSimError):
     """An input file is missing, unreadable or malformed."""
+
+
+class StartCollision(ParameterError):
+    """The anatomy's start configuration puts the robot into the tissue: the entry pose
+    is bad input (a start is never searched around)."""

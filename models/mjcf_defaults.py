@@ -4,10 +4,9 @@ from dataclasses import dataclass
 
 import mujoco
 
-# Collision bits: instrument geoms collide with tissue hulls, never with each other.
-# Endoscope geoms carry their own bit, which no tissue hull accepts: as in the lab's
-# protocol only the instrument is checked against the tissue (the scans' inlets are
-# narrower than the rigid 5.38 mm model of a scope that in reality deforms them).
+# Collision bits: instrument and endoscope geoms collide with tissue hulls, never with
+# each other (the instrument runs inside the scope's channel). As in the lab's
+# protocol, both the instrument and the endoscope are checked against the tissue.
 INSTRUMENT_BIT = 1
 TISSUE_BIT = 2
 ENDOSCOPE_BIT = 4

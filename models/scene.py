@@ -15,6 +15,7 @@ import numpy as np
 
 from models.anatomy import Anatomy, TriangleMesh
 from models.design import Design
+from models.endoscope_kinematics import base_pose
 from models.endoscope_spec import EndoscopeDesign, build_endoscope_spec
 from models.errors import ParameterError
 from models.instrument_mount import InstrumentMount
@@ -37,20 +38,11 @@ def instrument_length(design: Design) -> float:
     return SheathKinematics(design.sheath).steering_length + design.sheath.end_cap_length
 
 
-def frame_from_axis(origin: np.ndarray, axis: np.ndarray, roll: float = 0.0) -> tuple[list[float], list[float]]:
-    """pos and quat of a frame at `origin` with z along `axis`, turned by `roll` [rad]
-    about it from the reference where x is the part of world +x (or +y when the axis is
-    near x) perpendicular to the axis."""
-    z = np.asarray(axis, float) / np.linalg.norm(axis)
-    ref = np.array([1.0, 0, 0]) if abs(z[0]) < 0.9 else np.array([0, 1.0, 0])
-    x0 = ref - (ref @ z) * z
-    x0 /= np.linalg.norm(x0)
-    y0 = np.cross(z, x0)
-    x = np.cos(roll) * x0 + np.sin(roll) * y0
-    y = np.cross(z, x)
+def pose_to_pos_quat(pose: np.ndarray) -> tuple[list[float], list[float]]:
+    """pos and quat (MuJoCo order w, x, y, z) of a 4x4 pose."""
     quat = np.zeros(4)
-    mujoco.mju_mat2Quat(quat, np.column_stack([x, y, z]).ravel())
-    return list(map(float, origin)), list(map(float, quat))
+    mujoco.mju_mat2Quat(quat, np.ascontiguousarray(pose[:3, :3]).ravel())
+    return list(map(float, pose[:3, 3])), list(map(float, quat))
 
 
 def build_instrument_spec(instrument: str, design: Design) -> mujoco.MjSpec:
@@ -62,7 +54,8 @@ def build_instrument_spec(instrument: str, design: Design) -> mujoco.MjSpec:
         spec.delete(spec.key("home"))  # the scene has its own keyframe
         return spec
     if instrument == "traditional":
-        return build_traditional_fiber_spec(instrument_length(design), mount, base_length=INSTRUMENT_BASE_LENGTH)
+        return build_traditional_fiber_spec(instrument_length(design), mount, base_length=INSTRUMENT_BASE_LENGTH,
+                                            diameter=design.traditional.diameter)
     raise ParameterError(f"--fiber {instrument!r} is not allowed: must be one of {', '.join(INSTRUMENTS)}")
 
 
@@ -70,10 +63,10 @@ def build_scene(anatomy: Anatomy, hulls: Sequence[TriangleMesh], instrument: str
                 endoscope: EndoscopeDesign = EndoscopeDesign()) -> mujoco.MjSpec:
     """Tissue, endoscope placed at the anatomy's entry pose, instrument in its channel.
 
-    The endoscope's `base` is put (bending length + tip length) behind the entry point
-    on the entry axis, so that at zero advance and curvature its tip face is at the
-    entry point, and turned by the anatomy's start roll: the +-100 deg roll range is
-    counted from there (larynx7a starts at 135 deg in the lab's own zero). No keyframe
+    The endoscope's `base` is placed as the lab framework places it
+    (models.endoscope_kinematics.base_pose): `base_offset` behind the entry point on
+    the entry axis, its roll zero from the minimal rotation of world z onto that axis
+    turned by 90 deg. The +-100 deg roll range is counted from that zero. No keyframe
     yet: `sim.scene_builder` adds `start` once the joint layout is known.
     """
     spec = new_spec(f"{anatomy.name}_{instrument}", TIMESTEP)
@@ -87,8 +80,8 @@ def build_scene(anatomy: Anatomy, hulls: Sequence[TriangleMesh], instrument: str
                              dir=list(map(float, anatomy.entry_direction)))
     spec.attach(build_tissue_spec(anatomy.tissue, hulls), prefix="tissue/", frame=spec.worldbody.add_frame())
 
-    base_pos = anatomy.entry_point - (endoscope.bending_length + endoscope.tip_length) * anatomy.entry_direction
-    pos, quat = frame_from_axis(base_pos, anatomy.entry_direction, float(anatomy.start_configuration[1]))
+    base = base_pose(anatomy.entry_point, anatomy.entry_point + anatomy.entry_direction, endoscope)
+    pos, quat = pose_to_pos_quat(base)
     spec.attach(build_endoscope_spec(endoscope, TIMESTEP), prefix="endoscope/",
                 frame=spec.worldbody.add_frame(pos=pos, quat=quat))
     spec.attach(build_instrument_spec(instrument, design), prefix="instrument/",

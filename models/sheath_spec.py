@@ -142,7 +142,8 @@ def build_sheath_spec(design: Design, options: SheathModelOptions = SheathModelO
         _add_tube(classes, body, f"{name}_tube", h / 2.0, end_uncut, s.outer_radius, NITINOL_RGBA)
         if last:
             z_end = end_uncut + s.end_cap_length
-            _add_tube(classes, body, "end_cap", end_uncut, z_end, s.outer_radius, CAP_RGBA)
+            if s.end_cap_length > 0.0:
+                _add_tube(classes, body, "end_cap", end_uncut, z_end, s.outer_radius, CAP_RGBA)
             body.add_site(name="tendon_anchor", pos=[ri, 0.0, end_uncut])
             body.add_site(name="fiber_tip", pos=[0.0, 0.0, z_end], size=[fiber_r, 0, 0],
                           rgba=[1.0, 0.1, 0.1, 1.0], group=2)

@@ -2,7 +2,7 @@
 
 `visual` is the real triangle surface, for rendering and rays, never in collision
 (group 2, contype 0, conaffinity 0). `hull_NNN` are the convex pieces of the tissue
-wall (group 3), which collide with the instrument and nothing else. Names carry no
+wall (group 3), which collide with the instrument and the endoscope. Names carry no
 prefix; the scene attaches this spec with the prefix `tissue/`.
 """
 
@@ -13,7 +13,7 @@ from collections.abc import Sequence
 import mujoco
 
 from models.anatomy import TriangleMesh
-from models.mjcf_defaults import COLLISION_GROUP, INSTRUMENT_BIT, TISSUE_BIT, VISUAL_GROUP, new_spec
+from models.mjcf_defaults import COLLISION_GROUP, ENDOSCOPE_BIT, INSTRUMENT_BIT, TISSUE_BIT, VISUAL_GROUP, new_spec
 
 TISSUE_RGBA = [0.85, 0.55, 0.52, 1.0]
 HULL_RGBA = [0.3, 0.8, 0.4, 0.35]
@@ -38,5 +38,5 @@ def build_tissue_spec(surface: TriangleMesh, hulls: Sequence[TriangleMesh]) -> m
         name = f"hull_{i:03d}"
         add_mesh_asset(spec, name, hull)
         body.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_MESH, meshname=name, contype=TISSUE_BIT,
-                      conaffinity=INSTRUMENT_BIT, group=COLLISION_GROUP, rgba=HULL_RGBA, density=0.0)
+                      conaffinity=INSTRUMENT_BIT | ENDOSCOPE_BIT, group=COLLISION_GROUP, rgba=HULL_RGBA, density=0.0)
     return spec

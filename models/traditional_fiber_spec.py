@@ -1,15 +1,17 @@
-"""MjSpec builder of the traditional fiber: a bare straight fiber (lab code OD 0.6 mm)
-that advances and rolls through the working channel and cannot bend."""
+"""MjSpec builder of the traditional fiber: a bare straight fiber (lab code OD 0.6 mm,
+models.design.TraditionalFiberDesign) that advances and rolls through the working
+channel and cannot bend."""
 
 from __future__ import annotations
 
 import mujoco
 
+from models.design import TraditionalFiberDesign
 from models.instrument_mount import InstrumentMount, add_carriage_actuators, add_carriage_joints
 from models.mjcf_defaults import add_default_classes, new_spec, split_span
 from models.sheath_spec import FIBER_RGBA
 
-TRADITIONAL_FIBER_DIAMETER = 0.6e-3  # lab code
+TRADITIONAL_FIBER_DIAMETER = TraditionalFiberDesign().diameter
 
 
 def build_traditional_fiber_spec(length: float, mount: InstrumentMount, base_length: float = 25e-3,

@@ -12,19 +12,22 @@ from concurrent.futures import Executor, ProcessPoolExecutor
 import multiprocessing
 
 from sim.coverage import CoverageJob, CoverageRun, run_coverage
-from sim.scene_builder import load_scene_anatomy, tissue_hulls
+from sim.scene_builder import load_scene_anatomy, tissue_hulls, tissue_volume
 
 
 def warm_hull_cache(jobs: Sequence[CoverageJob]) -> None:
     """Load every anatomy once (bad input fails here, before any work) and make sure
-    its hulls are in the cache."""
+    its hulls, and for the paper protocol its tissue volume, are in the cache."""
     seen = set()
     for job in jobs:
         d = job.description
-        key = (d.anatomy, d.units, d.entry_mm, d.toward_mm, d.decomposition)
+        key = (d.anatomy, d.units, d.entry_mm, d.toward_mm, d.decomposition, job.params.protocol)
         if key not in seen:
             seen.add(key)
-            tissue_hulls(load_scene_anatomy(d), d.decomposition)
+            anatomy = load_scene_anatomy(d)
+            tissue_hulls(anatomy, d.decomposition)
+            if job.params.protocol == "paper":
+                tissue_volume(anatomy)
 
 
 def run_coverage_batch(jobs: Sequence[CoverageJob], executor: Executor | None = None, workers: int = 1,

@@ -121,7 +121,8 @@ def bench_ray_stage(anatomy: str = "phantom-1", configs: int = 500, repeats: int
             engine.first_hits_local, engine.first_faces_local = record_hits, record_faces
         try:
             return cast_coverage(engine, samples.tip_poses, samples.camera_poses, params.rays,
-                                 params.divergence / 2.0, params.laser_range, endoscope,
+                                 built.description.design.beam_cone("steerable") / 2.0, params.laser_range,
+                                 endoscope,
                                  np.random.default_rng(seed))
         finally:
             engine.first_hits_local, engine.first_faces_local = first_hits, first_faces

@@ -96,41 +96,70 @@ def cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
-def _coverage_parameters(args: argparse.Namespace, params, design) -> dict:
-    return {"configs": params.configs, "rays_per_config": params.rays,
-            "divergence_deg": args.divergence_deg, "laser_range_mm": args.laser_range_mm, "seed": params.seed,
+def _coverage_parameters(args: argparse.Namespace, params, design, seeds: list[int]) -> dict:
+    return {"protocol": params.protocol, "configs": params.configs, "rays_per_config": params.rays,
+            "divergence_deg": args.divergence_deg, "laser_range_mm": args.laser_range_mm, "seeds": seeds,
             "ray_backend": params.backend, "camera_check": params.camera_check,
-            "design": {"sheath": design.sheath.to_toml_table(), "fiber": design.fiber.to_toml_table()}}
+            "checkpoints": list(params.checkpoints), "design": design.to_toml_tables()}
+
+
+def _parse_counts(text: str | None, flag: str) -> tuple[int, ...]:
+    if not text:
+        return ()
+    try:
+        return tuple(int(part) for part in text.split(","))
+    except ValueError:
+        raise LarynxSimError(f"{flag} {text!r} is not allowed: must be integers separated by commas") from None
 
 
 def cmd_coverage(args: argparse.Namespace) -> int:
+    import dataclasses
     import datetime
     import math
     from pathlib import Path
 
     from analysis.coverage_map import coverage_areas, write_coverage_csv, write_coverage_ply
-    from analysis.coverage_report import RUN_COLUMNS, coverage_table, run_record
+    from analysis.coverage_report import (
+        MEASURES,
+        RUN_COLUMNS,
+        SUMMARY_COLUMNS,
+        coverage_table,
+        run_record,
+        summarize,
+        summary_csv_rows,
+    )
+    from models.design import LAB_DESIGN
     from sim.batch import run_coverage_batch
-    from sim.coverage import CoverageJob, CoverageParams
+    from sim.coverage import LIMITS, CoverageJob, CoverageParams
     from sim.coverage_picture import RenderError, render_coverage_png
     from sim.machine import versions
     from sim.output_folder import check_output, staged_output
     from sim.scene_builder import load_scene_anatomy
 
-    params = CoverageParams(configs=args.configs, rays=args.rays, divergence=math.radians(args.divergence_deg),
-                            laser_range=args.laser_range_mm * 1e-3, seed=args.seed, camera_check=args.camera_check)
-    if args.workers is not None and args.workers < 1:
-        raise LarynxSimError(f"--workers {args.workers} is not allowed: must be >= 1")
+    divergence = None if args.divergence_deg is None else math.radians(args.divergence_deg)
+    params = CoverageParams(protocol=args.protocol, configs=args.configs, rays=args.rays, divergence=divergence,
+                            laser_range=args.laser_range_mm * 1e-3, seed=args.seed, backend=args.ray_backend,
+                            camera_check=args.camera_check, checkpoints=_parse_counts(args.checkpoints,
+                                                                                      "--checkpoints"))
+    if not 1 <= args.seeds <= LIMITS["seeds"]:
+        raise LarynxSimError(f"--seeds {args.seeds} is not allowed: must be in [1, {LIMITS['seeds']}]")
+    if args.seed + args.seeds > 2**32:
+        raise LarynxSimError(f"--seed {args.seed} with --seeds {args.seeds} is not allowed: seeds must stay < 2^32")
+    if args.workers is not None and not 1 <= args.workers <= 256:
+        raise LarynxSimError(f"--workers {args.workers} is not allowed: must be in [1, 256]")
     anatomies = args.anatomy or ["phantom-1", "phantom-2"]
     fibers = args.fiber or ["traditional", "steerable"]
-    design = load_design(args.design)
+    # The paper protocol models the prototype as the lab did (models.design.LAB_DESIGN).
+    design = load_design(args.design, base=LAB_DESIGN if params.protocol == "paper" else None)
     calibration = None
     if args.calibration:
         from models.calibration import load_calibration
 
         calibration = load_calibration(args.calibration)
         design = calibration.apply(design)  # its pre-curvature; the gain only rescales the tendon axis
-    jobs = [CoverageJob(scene_description(args, a, f, design), params) for a in anatomies for f in fibers]
+    seeds = list(range(args.seed, args.seed + args.seeds))
+    jobs = [CoverageJob(scene_description(args, a, f, design), dataclasses.replace(params, seed=seed))
+            for a in anatomies for f in fibers for seed in seeds]
     workers = args.workers or min(len(jobs), os.cpu_count() or 1)
     out = check_output(args.out or Path("results") / datetime.datetime.now().strftime("%Y%m%d-%H%M%S"))
 
@@ -146,21 +175,28 @@ def cmd_coverage(args: argparse.Namespace) -> int:
     records, maps = [], []
     for run in runs:
         anatomy = load_scene_anatomy(run.job.description)
-        areas = coverage_areas(anatomy.scored, run.covered, anatomy.scored_regions, anatomy.region_names)
-        records.append(run_record(run, areas))
+        area_of = lambda mask: coverage_areas(anatomy.scored, mask, anatomy.scored_regions,  # noqa: E731
+                                              anatomy.region_names)
+        areas = {m: area_of(mask) for m, mask in run.masks.items()}
+        checkpoints = {n: {m: area_of(mask) for m, mask in masks.items()} for n, masks in run.checkpoints.items()}
+        if checkpoints:
+            checkpoints[run.job.params.configs] = areas
+        records.append(run_record(run, areas, checkpoints))
         maps.append((anatomy, run))
-    parameters = _coverage_parameters(args, params, design)
+    summary = summarize(records)
+    parameters = _coverage_parameters(args, params, design, seeds)
     if calibration is not None:
         parameters["calibration"] = {"file": str(args.calibration),
                                      "slope_deg_per_mm": math.degrees(calibration.slope) * 1e-3,
                                      "intercept_deg": math.degrees(calibration.intercept)}
-    document = {"runs": records, "parameters": parameters, "versions": versions()}
+    document = {"summary": summary, "runs": records, "parameters": parameters, "versions": versions()}
 
     with staged_output(out) as staging:
         (staging / "coverage.json").write_text(json.dumps(document, indent=2) + "\n", encoding="utf-8")
         write_coverage_csv(staging / "coverage.csv", [{k: r[k] for k in RUN_COLUMNS} for r in records], RUN_COLUMNS)
+        write_coverage_csv(staging / "summary.csv", summary_csv_rows(summary), SUMMARY_COLUMNS)
         for (anatomy, run), record in zip(maps, records):
-            stem = f"{record['anatomy']}_{record['fiber']}"
+            stem = f"{record['anatomy']}_{record['fiber']}" + (f"_seed{record['seed']}" if len(seeds) > 1 else "")
             write_coverage_ply(staging / f"{stem}.ply", anatomy.scored, run.hits, run.covered)
             try:
                 render_coverage_png(staging / f"{stem}.png", anatomy.scored, run.covered)
@@ -170,8 +206,9 @@ def cmd_coverage(args: argparse.Namespace) -> int:
     if args.json:
         print_json(document)
     else:
-        print(coverage_table(records))
-        print(f"\nwrote {out}/ (coverage.json, coverage.csv, one .ply and .png per run)")
+        print(coverage_table(summary))
+        print(f"\nwrote {out}/ (coverage.json, coverage.csv, summary.csv, one .ply and .png per run; "
+              f"every run also reports {', '.join(m for m in MEASURES if m != params.protocol)} areas)")
     return 0
 
 
@@ -219,20 +256,36 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(handler=cmd_bench)
 
     p = sub.add_parser("coverage", help="reachable and visible tissue, traditional vs steerable fiber",
-                       description="The paper's coverage protocol: RRT-sampled valid configurations, a "
-                                   "laser cone from each fiber tip, the tissue reached within range that "
-                                   "the endoscope camera also sees. Default: both fibers on both phantoms.")
+                       description="Coverage of the laser: sampled valid configurations, a laser cone from each "
+                                   "fiber tip, the tissue reached within range that the endoscope camera also "
+                                   "sees. Protocols: 'paper' (the lab framework's, which produced the paper's "
+                                   "Table II: a camera pass over the reached faces) and 'strict' (the camera of "
+                                   "each configuration must see the spot it lases). Every run reports the "
+                                   "laser-reached, paper and strict areas. Default: both fibers on both phantoms.")
     add_anatomy_options(p, repeatable=True)
     p.add_argument("--fiber", action="append", choices=["traditional", "steerable"],
                    help="fiber to run (repeatable; default both)")
-    p.add_argument("--configs", type=int, default=10_000, help="accepted configurations per run (default 10000)")
-    p.add_argument("--rays", type=int, default=1_000, help="laser rays per configuration (default 1000)")
-    p.add_argument("--divergence-deg", type=float, default=40.0, help="full beam divergence [deg] (default 40)")
+    p.add_argument("--protocol", choices=["paper", "strict"], default="paper",
+                   help="sampler and headline area (default paper: comparable with the published numbers)")
+    p.add_argument("--configs", type=int, default=10_000,
+                   help="accepted configurations per run (default 10000, at most 1000000)")
+    p.add_argument("--rays", type=int, default=1_000,
+                   help="laser rays per configuration, and camera rays in the paper's camera pass (default 1000)")
+    p.add_argument("--seeds", type=int, default=1,
+                   help="runs per anatomy and fiber, seeds --seed .. --seed + N - 1 (default 1); the table shows "
+                        "mean +- standard deviation")
+    p.add_argument("--checkpoints", metavar="N,N,...",
+                   help="also report the areas of the first N configurations of each run (convergence)")
+    p.add_argument("--divergence-deg", type=float, default=None,
+                   help="full beam divergence [deg] for every fiber (default: each fiber's own, from the design: "
+                        "2 asin(NA) = 60 for the sheath's FP200ERT, 40 for the clinical fiber)")
     p.add_argument("--laser-range-mm", type=float, default=3.0, help="laser range [mm] (default 3)")
-    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--seed", type=int, default=0, help="first random seed (default 0)")
+    p.add_argument("--ray-backend", choices=["embree", "mujoco"], default="embree",
+                   help="ray engine of the laser and camera passes (default embree; mujoco: mj_multiRay, slower)")
     p.add_argument("--camera-check", choices=["rays", "render"], default="rays",
-                   help="how the camera's view of each laser hit is decided: occlusion rays (default), or "
-                        "an offscreen depth render of the endoscope camera (slower, for validation)")
+                   help="the strict protocol's test of whether a lased spot is seen: occlusion rays (default), "
+                        "or an offscreen depth render of the endoscope camera (slower, for validation)")
     p.add_argument("--workers", type=int, help="processes (default: one per run, at most one per core)")
     p.add_argument("--out", metavar="DIR", help="output folder (default results/<timestamp>/)")
     p.add_argument("--json", action="store_true", help="print the JSON document instead of the table")

@@ -48,7 +48,6 @@ def scene_description(args: argparse.Namespace, anatomy: str, instrument: str, d
 
 def format_configuration(q) -> str:
     """q in edge units, e.g. `endoscope_curvature=0 1/m, ..., fiber_advance=-13 mm`."""
-    from sim.configuration import Q_EDGE_UNITS, Q_NAMES
+    from sim.configuration import format_q
 
-    return ", ".join(f"{name}={value * factor:.4g} {unit}"
-                     for name, value, (unit, factor) in zip(Q_NAMES, q, Q_EDGE_UNITS))
+    return format_q(q)

@@ -6,7 +6,7 @@ q = [endoscope curvature (1/m), endoscope roll (rad), endoscope advance (m),
 Kinematic mode: joint positions come straight from q (the Swaney model for the
 notches; notches still inside the working channel are held straight), then MuJoCo's
 forward kinematics and collision detection answer where the tip and camera are and
-whether the instrument touches the tissue hulls.
+whether the instrument or the endoscope touches the tissue hulls.
 """
 
 from __future__ import annotations
@@ -35,6 +35,12 @@ Q_EDGE_UNITS = (("1/m", 1.0), ("deg", 180.0 / math.pi), ("mm", 1e3), ("mm", 1e3)
 # Actuator name in the scene -> component of q it servoes.
 _ACTUATOR_OF_Q = (("endoscope/curvature", 0), ("endoscope/roll", 1), ("endoscope/advance", 2),
                   ("instrument/tendon", 3), ("instrument/roll", 4), ("instrument/advance", 5))
+
+
+def format_q(q) -> str:
+    """q in edge units, e.g. `endoscope_curvature=0 1/m, ..., fiber_advance=-13 mm`."""
+    return ", ".join(f"{name}={value * factor:.4g} {unit}"
+                     for name, value, (unit, factor) in zip(Q_NAMES, q, Q_EDGE_UNITS))
 
 
 @dataclass(frozen=True)
@@ -67,12 +73,25 @@ class ConfigurationBox:
         return q
 
 
+TENDON_RANGES = ("closure", "lab")
+# Deepest contact with the tissue hulls [m] that a start or a paper-protocol
+# configuration may have (the hulls approximate the wall to about this).
+HULL_TOLERANCE = 0.1e-3
+
+
 def configuration_box(instrument: str, design: Design = Design(),
-                      endoscope: EndoscopeDesign = EndoscopeDesign()) -> ConfigurationBox:
-    """The protocol's bounds (facts.md). The tendon goes to full closure (the lab code's
-    n h overshoots it: past closure nothing moves); the traditional fiber has none."""
+                      endoscope: EndoscopeDesign = EndoscopeDesign(),
+                      tendon_range: str = "closure") -> ConfigurationBox:
+    """The protocol's bounds (facts.md). The tendon goes to full closure ("closure"), or
+    to n h as in the lab's code ("lab": it overshoots closure, past which nothing
+    moves); the traditional fiber has none."""
+    if tendon_range not in TENDON_RANGES:
+        raise ParameterError(f"tendon range {tendon_range!r} is not allowed: one of {', '.join(TENDON_RANGES)}")
     mount = InstrumentMount.for_length(instrument_length(design))
-    tendon = SheathKinematics(design.sheath).tendon_full_closure if instrument == "steerable" else 0.0
+    tendon = 0.0
+    if instrument == "steerable":
+        s = design.sheath
+        tendon = SheathKinematics(s).tendon_full_closure if tendon_range == "closure" else s.n_notches * s.notch_height
     lower = np.array([-endoscope.max_curvature, -endoscope.max_roll, 0.0, 0.0, -mount.max_roll, mount.min_advance])
     upper = np.array([endoscope.max_curvature, endoscope.max_roll, endoscope.max_advance, tendon,
                       mount.max_roll, mount.max_advance])
@@ -83,14 +102,11 @@ def configuration_box(instrument: str, design: Design = Design(),
 class ConfigurationQuery:
     """Answer for one q: fiber-tip pose (z along the beam) and camera pose (z along the
     viewing direction, x as the image's x), 4x4 in the world frame [m], and whether
-    the instrument touches the tissue (the endoscope body is not checked, see
-    models.mjcf_defaults), and whether the scope's tip face (camera or channel exit
-    probe) is inside the tissue."""
+    the instrument or the endoscope touches the tissue hulls."""
 
     tip_pose: np.ndarray
     camera_pose: np.ndarray
     collides: bool
-    scope_in_tissue: bool = False
 
 
 def _pose(pos: np.ndarray, mat: np.ndarray) -> np.ndarray:
@@ -104,9 +120,9 @@ class SceneConfigurator:
     """Maps q to joint positions of a compiled scene and answers queries on `data`."""
 
     def __init__(self, model: mujoco.MjModel, instrument: str, design: Design = Design(),
-                 endoscope: EndoscopeDesign = EndoscopeDesign()):
+                 endoscope: EndoscopeDesign = EndoscopeDesign(), tendon_range: str = "closure"):
         self.model, self.instrument = model, instrument
-        self.box = configuration_box(instrument, design, endoscope)
+        self.box = configuration_box(instrument, design, endoscope, tendon_range)
         self._segment = endoscope.segment_length
         adr = lambda name: int(model.jnt_qposadr[model.joint(name).id])  # noqa: E731
         self._scope_advance, self._scope_roll = adr("endoscope/advance"), adr("endoscope/roll")
@@ -115,11 +131,11 @@ class SceneConfigurator:
         self._tip = model.site("instrument/fiber_tip").id
         self._camera = model.site("endoscope/camera").id  # site: posed by mj_kinematics
         self._exit = model.site("endoscope/channel_exit").id
+        self._base = model.body("endoscope/base").id
         bodies = [model.body(model.geom_bodyid[g]).name for g in range(model.ngeom)]
         self._is_instrument = np.array([name.startswith("instrument/") for name in bodies])
-        self._is_probe = np.zeros(model.ngeom, dtype=bool)
-        for name in ("endoscope/camera_probe", "endoscope/channel_probe"):
-            self._is_probe[model.geom(name).id] = True
+        self._is_scope = np.array([name.startswith("endoscope/") for name in bodies])
+        self._is_shaft = np.array([name == "endoscope/shaft" for name in bodies])
         self._qpos = model.qpos0.copy()
         self._kin = None
         if instrument == "steerable":
@@ -137,7 +153,8 @@ class SceneConfigurator:
         qpos[self._bend] = q[0] * self._segment
         qpos[self._fiber_advance], qpos[self._fiber_roll] = q[5], q[4]
         if self._kin is not None:
-            qpos[self._notches] = self._kin.free_notch_angles(q[3], self._notch_z + q[5] >= 0.0)
+            tendon = min(q[3], self._kin.tendon_full_closure)  # past closure nothing moves
+            qpos[self._notches] = self._kin.free_notch_angles(tendon, self._notch_z + q[5] >= 0.0)
         return qpos.copy()
 
     def ctrl(self, q) -> np.ndarray:
@@ -155,33 +172,48 @@ class SceneConfigurator:
         data.qpos[:] = self.qpos(q)
         mujoco.mj_kinematics(self.model, data)
 
-    def contacts(self, data: mujoco.MjData) -> tuple[bool, bool]:
-        """(instrument touches tissue, scope tip face in tissue) after `apply`.
+    def counted_contacts(self, data: mujoco.MjData) -> np.ndarray:
+        """Indices of the contacts (after `apply` and mj_collision) that count: an
+        instrument geom beyond the channel exit (the scope around the rest is checked
+        itself), or a scope geom not behind the scope's base."""
+        n = data.ncon
+        if n == 0:
+            return np.zeros(0, dtype=int)
+        geoms = data.contact.geom[:n]
+        mine = np.where(self._is_instrument[geoms[:, 0]] | self._is_scope[geoms[:, 0]], geoms[:, 0], geoms[:, 1])
+        counted = np.zeros(n, dtype=bool)
+        instrument = self._is_instrument[mine]
+        if instrument.any():
+            exit_z = data.site_xmat[self._exit].reshape(3, 3)[:, 2]
+            beyond = (data.geom_xpos[mine[instrument]] - data.site_xpos[self._exit]) @ exit_z > 0.0
+            counted[np.flatnonzero(instrument)[beyond]] = True
+        scope = self._is_scope[mine]
+        if scope.any():
+            base_z = data.xmat[self._base].reshape(3, 3)[:, 2]
+            ahead = (data.geom_xpos[mine[scope]] - data.xpos[self._base]) @ base_z > 0.0
+            counted[np.flatnonzero(scope)[ahead | ~self._is_shaft[mine[scope]]]] = True
+        return np.flatnonzero(counted)
 
-        Contacts of instrument geoms whose centre is still inside the working channel
-        (behind its exit) do not count: the endoscope around them is not checked."""
+    def contacts(self, data: mujoco.MjData) -> bool:
+        """Whether the instrument or the endoscope touches the tissue hulls (after `apply`)."""
         mujoco.mj_collision(self.model, data)
-        if data.ncon == 0:
-            return False, False
-        geoms = data.contact.geom[:data.ncon]
-        probe = self._is_probe[geoms].any(axis=1)
-        instrument = self._is_instrument[geoms].any(axis=1) & ~probe
-        if not instrument.any():
-            return False, bool(probe.any())
-        pairs = geoms[instrument]
-        mine = np.where(self._is_instrument[pairs[:, 0]], pairs[:, 0], pairs[:, 1])
-        exit_z = data.site_xmat[self._exit].reshape(3, 3)[:, 2]
-        beyond_exit = (data.geom_xpos[mine] - data.site_xpos[self._exit]) @ exit_z
-        return bool((beyond_exit > 0.0).any()), bool(probe.any())
+        return len(self.counted_contacts(data)) > 0
+
+    def penetration(self, data: mujoco.MjData, q) -> float:
+        """Deepest counted contact of configuration q with the tissue hulls [m] (0: none)."""
+        self.apply(data, q)
+        mujoco.mj_collision(self.model, data)
+        counted = self.counted_contacts(data)
+        return float(max(0.0, -data.contact.dist[counted].min())) if len(counted) else 0.0
 
     def collides(self, data: mujoco.MjData) -> bool:
-        """Whether the instrument out of the channel touches the tissue hulls (after `apply`)."""
-        return self.contacts(data)[0]
+        """Whether the instrument out of the channel or the scope touches the tissue hulls
+        (after `apply`)."""
+        return self.contacts(data)
 
     def query(self, data: mujoco.MjData, q) -> ConfigurationQuery:
         """Tip pose, camera pose and collision for configuration q."""
         self.apply(data, q)
-        collides, scope_in_tissue = self.contacts(data)
         return ConfigurationQuery(tip_pose=_pose(data.site_xpos[self._tip], data.site_xmat[self._tip]),
                                   camera_pose=_pose(data.site_xpos[self._camera], data.site_xmat[self._camera]),
-                                  collides=collides, scope_in_tissue=scope_in_tissue)
+                                  collides=self.contacts(data))

@@ -23,6 +23,7 @@ import numpy as np
 
 from models.anatomy import Anatomy
 from models.csv_table import read_csv_table
+from models.design import Design
 from models.endoscope_spec import EndoscopeDesign
 from models.errors import ParameterError
 from sim.coverage import CoverageParams
@@ -55,10 +56,11 @@ class TipPoses:
 @dataclass(frozen=True)
 class PhantomParams:
     """Laser rays per pose, full beam divergence [rad], laser range [m], seed and ray
-    backend; the defaults are those of a coverage run."""
+    backend; the defaults are those of a coverage run with the steerable sheath's fiber
+    (2 asin(NA) = 60 deg for the FP200ERT)."""
 
     rays: int = _DEFAULTS.rays
-    divergence: float = _DEFAULTS.divergence
+    divergence: float = Design().beam_cone("steerable")
     laser_range: float = _DEFAULTS.laser_range
     seed: int = _DEFAULTS.seed
     backend: str = _DEFAULTS.backend

@@ -2,10 +2,12 @@
 each hit (paper section IV).
 
 Per configuration, `rays` directions uniform over the beam's spherical cap leave the
-fiber tip; the first face each one hits within the laser range is reached, and counts
-as seen when the endoscope camera of the same configuration sees that hit point
-(`camera_check`: "rays", occlusion rays as in sim.rays.visible_from, or "render", a
-depth render, see sim.depth_check).
+fiber tip; the first face each one hits within the laser range is reached (as in the
+lab framework, only faces whose three vertices lie within `candidate_radius`, 7 mm, of
+the tip are candidates: a ray passes the others), and counts as seen when the
+endoscope camera of the same configuration sees that hit point (`camera_check`:
+"rays", occlusion rays as in sim.rays.visible_from, or "render", a depth render, see
+sim.depth_check): the strict protocol's test.
 
 Configurations are processed in batches so that each backend call gets tens of
 thousands of rays. With the Embree backend the stage talks to Embree in its own
@@ -24,7 +26,7 @@ import numpy as np
 
 from models.endoscope_spec import EndoscopeDesign
 from sim.laser import laser_directions
-from sim.rays import EmbreeRayEngine, RayEngine, visible_from
+from sim.rays import EmbreeRayEngine, RayEngine, first_candidate_hits, max_edge_lengths, visible_from
 
 BATCH = 32  # configurations per backend call
 
@@ -32,12 +34,27 @@ BATCH = 32  # configurations per backend call
 @dataclass
 class RayStageResult:
     """Per scored face: laser hits within range, and of those the ones the camera sees;
-    ray counts (laser and camera-check rays)."""
+    the first configuration that reached the face, and the first whose camera saw it
+    lased (-1: none); ray counts (laser and camera-check rays)."""
 
     hits: np.ndarray
     seen_hits: np.ndarray
     laser_rays: int
     camera_rays: int
+    first_reached: np.ndarray | None = None
+    first_seen: np.ndarray | None = None
+
+
+def _note_first(first: np.ndarray, faces: np.ndarray, configs: np.ndarray) -> None:
+    """first[f] = the smallest configuration in `configs` for faces still unset (-1);
+    batches come in configuration order, so earlier batches win."""
+    new = first[faces] < 0
+    if new.any():
+        f, c = faces[new], configs[new]
+        order = np.lexsort((c, f))
+        f, c = f[order], c[order]
+        lead = np.r_[True, f[1:] != f[:-1]]
+        first[f[lead]] = c[lead]
 
 
 # A camera check answers, for hits of one configuration, which ones the camera sees:
@@ -67,19 +84,36 @@ def _embree_visible(engine: EmbreeRayEngine, cameras_local: np.ndarray, views: n
     return seen, len(idx)
 
 
+def embree_candidate_hits(engine: EmbreeRayEngine, o_local: np.ndarray, directions: np.ndarray,
+                           reach: float, radius: float, max_edge: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """`first_candidate_hits` in Embree's frame (float32 mm): faces and distances [mm];
+    only the rare rays whose face may reach beyond `radius` leave the fast path."""
+    face, t_mm = engine.first_hits_local(o_local, directions, reach * 1e3)
+    check = np.flatnonzero((face >= 0) & (t_mm + max_edge[np.maximum(face, 0)] * 1e3 > radius * 1e3))
+    if len(check):
+        origins = engine.from_local(o_local[check])
+        again = first_candidate_hits(engine, origins, directions[check].astype(np.float64), reach, radius, max_edge)
+        face[check] = again.face
+        t_mm[check] = np.where(again.hit, again.distance * 1e3, np.inf).astype(np.float32)
+    return face, t_mm
+
+
 def cast_coverage(engine: RayEngine, tip_poses: np.ndarray, camera_poses: np.ndarray, rays: int,
                   half_angle: float, laser_range: float, endoscope: EndoscopeDesign,
-                  rng: np.random.Generator, camera_check: CameraCheck | None = None) -> RayStageResult:
+                  rng: np.random.Generator, camera_check: CameraCheck | None = None,
+                  candidate_radius: float = 7e-3) -> RayStageResult:
     """Laser hits and camera-seen hits per face of `engine.mesh` over all configurations.
 
     tip_poses, camera_poses: (N, 4, 4) world [m]; rays per configuration; half_angle
     [rad] of the beam cone; laser_range [m]; camera_check: None for occlusion rays on
-    `engine`, else a CameraCheck. Same rng state -> same result.
+    `engine`, else a CameraCheck; candidate_radius [m]. Same rng state -> same result.
     """
     faces = len(engine.mesh.faces)
     hits = np.zeros(faces, dtype=np.int64)
     seen_hits = np.zeros(faces, dtype=np.int64)
+    first_reached, first_seen = np.full(faces, -1, dtype=np.int64), np.full(faces, -1, dtype=np.int64)
     fast = isinstance(engine, EmbreeRayEngine)
+    max_edge = max_edge_lengths(engine.mesh)
     n, camera_rays = len(tip_poses), 0
     for start in range(0, n, BATCH):
         tips = tip_poses[start:start + BATCH]
@@ -90,16 +124,18 @@ def cast_coverage(engine: RayEngine, tip_poses: np.ndarray, camera_poses: np.nda
         if fast:
             directions = np.matmul(local, rotations.astype(np.float32)).reshape(-1, 3)
             o_local = np.repeat(engine.to_local(tips[:, :3, 3]), rays, axis=0)
-            face, t_mm = engine.first_hits_local(o_local, directions, laser_range * 1e3)
+            face, t_mm = embree_candidate_hits(engine, o_local, directions, laser_range, candidate_radius, max_edge)
             ok = face >= 0
             face, config = face[ok], config[ok]
             point_local = o_local[ok] + t_mm[ok, None] * directions[ok]
         else:
             directions = np.matmul(local, rotations).reshape(-1, 3)
-            reached = engine.first_hits(np.repeat(tips[:, :3, 3], rays, axis=0), directions, laser_range)
+            reached = first_candidate_hits(engine, np.repeat(tips[:, :3, 3], rays, axis=0), directions,
+                                           laser_range, candidate_radius, max_edge)
             ok = reached.hit
             face, config, point = reached.face[ok], config[ok], reached.point[ok]
         hits += np.bincount(face, minlength=faces)
+        _note_first(first_reached, face, config)
         if camera_check is None and fast:
             per_config = np.bincount(config - start, minlength=k)  # config is sorted
             cameras = camera_poses[start:start + k]
@@ -108,6 +144,7 @@ def cast_coverage(engine: RayEngine, tip_poses: np.ndarray, camera_poses: np.nda
                                          point_local, face, endoscope)
             camera_rays += cast
             seen_hits += np.bincount(face[seen], minlength=faces)
+            _note_first(first_seen, face[seen], config[seen])
             continue
         bounds = np.searchsorted(config, np.arange(start, start + k + 1))  # config is sorted
         for c in range(start, start + k):
@@ -123,4 +160,6 @@ def cast_coverage(engine: RayEngine, tip_poses: np.ndarray, camera_poses: np.nda
                                     endoscope.camera_fov, endoscope.camera_near, endoscope.camera_far)
                 camera_rays += mine.stop - mine.start
             np.add.at(seen_hits, face[mine][seen], 1)
-    return RayStageResult(hits=hits, seen_hits=seen_hits, laser_rays=n * rays, camera_rays=camera_rays)
+            _note_first(first_seen, face[mine][seen], config[mine][seen])
+    return RayStageResult(hits=hits, seen_hits=seen_hits, laser_rays=n * rays, camera_rays=camera_rays,
+                          first_reached=first_reached, first_seen=first_seen)

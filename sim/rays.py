@@ -346,3 +346,47 @@ def visible_from(
         hits = engine.first_hits(c, v[idx] / dist[idx, None], float(dist[idx].max() + eps))
         seen[idx] = (hits.face == pf[idx]) | (hits.distance >= dist[idx] - eps)
     return seen
+
+
+def max_edge_lengths(mesh: TriangleMesh) -> np.ndarray:
+    """(F,) longest edge of every face [m]."""
+    tri = np.asarray(mesh.vertices, dtype=np.float64)[np.asarray(mesh.faces)]
+    edges = np.stack([tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 1], tri[:, 0] - tri[:, 2]], axis=1)
+    return np.sqrt(np.einsum("fei,fei->fe", edges, edges)).max(axis=1)
+
+
+_MAX_PASSES = 64  # faces a ray may pass because they are not candidates
+_PASS_STEP = 1e-7  # [m] a ray starts again this far past a face it passed
+
+
+def _corners_within(mesh: TriangleMesh, faces: np.ndarray, sources: np.ndarray, radius: float) -> np.ndarray:
+    corners = np.asarray(mesh.vertices)[np.asarray(mesh.faces)[faces]] - sources[:, None, :]
+    return np.einsum("nki,nki->nk", corners, corners).max(axis=1) <= radius * radius
+
+
+def first_candidate_hits(engine: RayEngine, origins: np.ndarray, directions: np.ndarray, reach: float,
+                         radius: float, max_edge: np.ndarray) -> RayHits:
+    """First hit within `reach` [m] along each ray on a face whose three vertices lie
+    within `radius` [m] of the ray's origin (the lab framework's candidate faces); a
+    ray passes the other faces. origins (n, 3) [m], unit directions (n, 3); max_edge:
+    `max_edge_lengths(engine.mesh)`. Any backend (world frame, float64 distances)."""
+    o = np.asarray(origins, dtype=np.float64)
+    d = np.asarray(directions, dtype=np.float64)
+    hits = engine.first_hits(o, d, reach)
+    face, dist, point = hits.face.copy(), hits.distance.copy(), hits.point.copy()
+    check = np.flatnonzero((face >= 0) & (dist + max_edge[np.maximum(face, 0)] > radius))
+    for _ in range(_MAX_PASSES):
+        if len(check) == 0:
+            break
+        check = check[~_corners_within(engine.mesh, face[check], o[check], radius)]
+        if len(check) == 0:
+            break
+        start = dist[check] + _PASS_STEP
+        again = engine.first_hits(o[check] + start[:, None] * d[check], d[check], max(reach - start.min(), 1e-12))
+        total = start + again.distance
+        ok = again.hit & (total <= reach)
+        face[check] = np.where(ok, again.face, -1)
+        dist[check] = np.where(ok, total, np.inf)
+        point[check] = np.where(ok[:, None], again.point, np.nan)
+        check = check[ok & (total + max_edge[np.maximum(again.face, 0)] > radius)]
+    return RayHits(face=face, distance=dist, point=point)

@@ -92,19 +92,22 @@ class SceneRenderer:
 
     width, height [px] 16-8192; camera in CAMERAS; beam: draw the laser; coverage: (F,)
     bool over the scored surface's faces or None; laser_range [m] and divergence (full
-    cone angle) [rad] default to the coverage protocol's; lookat [m] for `external`;
+    cone angle) [rad] default to the coverage protocol's and the scene's instrument's
+    (models.design.Design.beam_cone); lookat [m] for `external`;
     shadows: the scene light's shadow map (off by default: about 5x slower on CPU GL).
     """
 
     def __init__(self, built: BuiltScene, width: int = 640, height: int = 480, camera: str = "endoscope",
                  beam: bool = True, coverage: np.ndarray | None = None,
-                 laser_range: float = CoverageParams.laser_range, divergence: float = CoverageParams.divergence,
+                 laser_range: float = CoverageParams.laser_range, divergence: float | None = None,
                  lookat: np.ndarray | None = None, shadows: bool = False):
         self.width, self.height = check_size(width, height)
         if camera not in CAMERAS:
             raise ParameterError(f"camera {camera!r} is not allowed: must be one of {', '.join(CAMERAS)}")
         if not (isinstance(laser_range, numbers.Real) and math.isfinite(laser_range) and laser_range > 0.0):
             raise ParameterError(f"laser range {laser_range!r} m is not allowed: must be > 0")
+        if divergence is None:
+            divergence = built.description.design.beam_cone(built.description.instrument)
         if not (isinstance(divergence, numbers.Real) and math.isfinite(divergence)
                 and 0.0 < divergence < math.pi):
             raise ParameterError(f"divergence {divergence!r} rad is not allowed: must be in (0, pi)")

@@ -1,21 +1,23 @@
 """RRT sampling of valid configurations (coverage protocol, facts.md).
 
-The tree grows in the normalised configuration box [0, 1]^6 (`ConfigurationBox`;
-fixed components, such as the traditional fiber's tendon, stay 0) from the scene's
-start configuration. Each iteration draws a uniform point, steps at most `step` from
-the nearest tree node toward it and queries the configurator; a valid configuration
-joins the tree and is recorded.
+The strict protocol's sampler. The tree grows in the normalised configuration box
+[0, 1]^6 (`ConfigurationBox`; fixed components, such as the traditional fiber's
+tendon, stay 0) from the scene's start configuration, its root (which must touch no
+tissue, and is not itself recorded). Each iteration draws a uniform point, steps at
+most `step` from the nearest tree node toward it and queries the configurator; a
+valid configuration joins the tree and is recorded.
 
 Valid (`TipValidity`), checked in this order, the first failure naming the rejection:
-1. "collision": the instrument touches no tissue hull (`ConfigurationQuery.collides`);
-   "scope_in_tissue": the scope's tip face (camera, channel exit) is in the air (the
-   scope body itself is not checked, as in the lab's protocol);
+1. "collision": neither the instrument nor the endoscope touches a tissue hull
+   (`ConfigurationQuery.collides`);
 2. "out_of_view": the fiber tip lies inside the camera's circular view cone
    (half-angle fov / 2 around the camera pose's z) and near <= distance <= far;
 3. "out_of_bounds": the tip lies inside the tissue's axis-aligned bounds;
 4. "hidden": the occlusion ray from the camera to the tip hits no tissue surface
    before the tip (ray engine on `anatomy.tissue`).
-A step of zero length (the drawn point is a tree node) counts as "duplicate".
+A step of zero length (the drawn point is a tree node) counts as "duplicate". A
+configuration rejected only for its tip's bounds joins the tree as a transit node
+without being recorded (at most n_configs of them; sim.lab_sampler says why).
 """
 
 from __future__ import annotations
@@ -31,7 +33,7 @@ from models.errors import LarynxSimError, ParameterError
 from sim.configuration import ConfigurationQuery
 from sim.rays import RayEngine, make_ray_engine
 
-REJECTION_REASONS = ("collision", "scope_in_tissue", "out_of_view", "out_of_bounds", "hidden", "duplicate")
+REJECTION_REASONS = ("collision", "out_of_view", "out_of_bounds", "hidden", "duplicate")
 _BLOCK = 512  # random points drawn per call of the generator (and per batched k-d tree query)
 _ZERO_STEP = 1.0e-12  # normalised distance below which a step is a duplicate
 _DOMAIN_RATE = 0.1  # growth / shrink factor of a boundary node's domain (Jaillet et al. 2005)
@@ -79,7 +81,7 @@ class _NearestNode:
 
 @dataclass(frozen=True)
 class SampledConfigurations:
-    """Accepted configurations in acceptance order (the start first): q (N, 6) SI,
+    """Accepted configurations in acceptance order (not the tree's root, the start): q (N, 6) SI,
     tip_poses and camera_poses (N, 4, 4) world [m]; attempts: candidate configurations
     tried (accepted + rejected); rejections: reason -> count (`REJECTION_REASONS`)."""
 
@@ -119,8 +121,6 @@ class TipValidity:
         """None if valid, else the first failed check's rejection reason."""
         if query.collides:
             return "collision"
-        if query.scope_in_tissue:
-            return "scope_in_tissue"
         camera, view = query.camera_pose[:3, 3], query.camera_pose[:3, 2]
         tip = query.tip_pose[:3, 3]
         v = tip - camera
@@ -143,8 +143,8 @@ def sample_configurations(built, n_configs: int, seed: int, step: float = 0.06,
                           progress: Callable[[int], None] | None = None,
                           validity: TipValidity | None = None, domain: float = 2.0,
                           local: float = 0.1) -> SampledConfigurations:
-    """RRT from `built.start_configuration` until `n_configs` configurations are
-    accepted (the start, which must be valid, is the first).
+    """RRT from `built.start_configuration` (the root, which must touch no tissue)
+    until `n_configs` configurations are accepted.
 
     step: largest step in the normalised box (Euclidean over the free components);
     max_attempts: candidate configurations tried before giving up (default
@@ -168,50 +168,56 @@ def sample_configurations(built, n_configs: int, seed: int, step: float = 0.06,
 
     q_out = np.empty((n_configs, 6))
     tips, cameras = np.empty((n_configs, 4, 4)), np.empty((n_configs, 4, 4))
-    nodes = np.empty((n_configs, k))  # free components of the accepted nodes, normalised
-    sq_norms = np.empty(n_configs)  # |node|^2, for nearest = argmin |n|^2 - 2 n.u
+    # Free components of the tree's nodes, normalised: the root, the samples and at most
+    # n_configs transit nodes (valid but for the tip's bounds: see sim.lab_sampler).
+    nodes = np.empty((2 * n_configs + 1, k))
+    sq_norms = np.empty(2 * n_configs + 1)  # |node|^2, for nearest = argmin |n|^2 - 2 n.u
+    tree, recorded, transit_left = 0, 0, n_configs
 
-    def accept(i: int, q: np.ndarray, u_free: np.ndarray, query: ConfigurationQuery) -> None:
-        q_out[i], tips[i], cameras[i] = q, query.tip_pose, query.camera_pose
-        nodes[i], sq_norms[i] = u_free, u_free @ u_free
-        if progress is not None:
-            progress(i + 1)
+    def accept(q: np.ndarray, u_free: np.ndarray, query: ConfigurationQuery | None) -> None:
+        nonlocal tree, recorded
+        nodes[tree], sq_norms[tree] = u_free, u_free @ u_free
+        tree += 1
+        if query is not None:
+            q_out[recorded], tips[recorded], cameras[recorded] = q, query.tip_pose, query.camera_pose
+            recorded += 1
+            if progress is not None:
+                progress(recorded)
 
     start = box.check(built.start_configuration).copy()
     query = configurator.query(data, start)
-    why = validity.reason(query)
-    if why is not None:
-        raise LarynxSimError(f"the start configuration is not valid for sampling ({why}): "
-                             f"q = {np.array2string(start, precision=4)} (SI)")
-    accept(0, start, box.normalize(start)[free], query)
-    accepted, attempts = 1, 1
+    if query.collides:
+        raise LarynxSimError(f"the start configuration touches the tissue: q = {np.array2string(start, precision=4)} "
+                             "(SI)")
+    accept(start, box.normalize(start)[free], None)
+    attempts = 0
 
     rng = np.random.default_rng(seed)
     lower, span = box.lower, box.upper - box.lower
     u_full = np.zeros(6)
-    radius = np.full(n_configs, np.inf)  # dynamic domain of each node (normalised)
+    radius = np.full(2 * n_configs + 1, np.inf)  # dynamic domain of each node (normalised)
     boundary, smallest = domain * step, step
     outside, max_draws = 0, _DRAWS_PER_ATTEMPT * max_attempts
     nearest_node = _NearestNode(nodes, sq_norms)
     d = _BLOCK
-    while accepted < n_configs and attempts < max_attempts and outside < max_draws:
+    while recorded < n_configs and attempts < max_attempts and outside < max_draws:
         if d == _BLOCK:
             draws, is_local, picks, d = rng.random((_BLOCK, k)), rng.random(_BLOCK) < local, rng.random(_BLOCK), 0
             offsets = rng.normal(0.0, step, (_BLOCK, k))
-            known_sq, known_index = nearest_node.block(draws, accepted)
-            known_count = accepted
+            known_sq, known_index = nearest_node.block(draws, tree)
+            known_count = tree
             known_radius = radius[known_index]
             outside_known = (known_sq > known_radius * known_radius) & ~is_local
-        if outside_known[d] and accepted == known_count and radius[known_index[d]] == known_radius[d]:
+        if outside_known[d] and tree == known_count and radius[known_index[d]] == known_radius[d]:
             d += 1  # outside its nearest node's domain, as found for the whole block
             outside += 1
             continue
         if is_local[d]:  # near a node drawn uniformly from the tree
-            target = np.clip(nodes[int(picks[d] * accepted)] + offsets[d], 0.0, 1.0)
-            nearest = nearest_node(target, accepted)
+            target = np.clip(nodes[int(picks[d] * tree)] + offsets[d], 0.0, 1.0)
+            nearest = nearest_node(target, tree)
         else:
             target = draws[d]
-            nearest = nearest_node(target, accepted, (known_sq[d], known_index[d], known_count))
+            nearest = nearest_node(target, tree, (known_sq[d], known_index[d], known_count))
         d += 1
         base = nodes[nearest]
         delta = target - base
@@ -230,17 +236,20 @@ def sample_configurations(built, n_configs: int, seed: int, step: float = 0.06,
         why = validity.reason(query)
         if why is not None:
             rejections[why] += 1
+            if why == "out_of_bounds" and transit_left > 0:
+                transit_left -= 1
+                accept(q, u_free, None)
+                continue
             r = radius[nearest]
             radius[nearest] = boundary if np.isinf(r) else max(smallest, r * (1.0 - _DOMAIN_RATE))
             continue
         if np.isfinite(radius[nearest]):
             radius[nearest] *= 1.0 + _DOMAIN_RATE
-        accept(accepted, q, u_free, query)
-        accepted += 1
+        accept(q, u_free, query)
 
-    if accepted < n_configs:
+    if recorded < n_configs:
         counts = ", ".join(f"{name} {count}" for name, count in rejections.items())
         raise LarynxSimError(f"RRT sampling gave up after {attempts} attempts (max_attempts = {max_attempts}): "
-                             f"{accepted} of {n_configs} configurations accepted; rejections: {counts}")
+                             f"{recorded} of {n_configs} configurations accepted; rejections: {counts}")
     return SampledConfigurations(q=q_out, tip_poses=tips, camera_poses=cameras, attempts=attempts,
                                  rejections=rejections)

@@ -12,15 +12,16 @@ from functools import lru_cache
 import mujoco
 import numpy as np
 
-from models.anatomy import Anatomy
+from models.anatomy import Anatomy, TriangleMesh
 from models.anatomy_io import load_anatomy
 from models.convex_decomposition import DecompositionParams, HullSet, decompose
 from models.design import Design
 from models.endoscope_spec import EndoscopeDesign
-from models.errors import LarynxSimError
+from models.errors import StartCollision
 from models.scene import build_scene
+from models.tissue_volume import TissueVolume, cached_tissue_volume
 from models.tissue_wall import build_tissue_wall
-from sim.configuration import SceneConfigurator
+from sim.configuration import HULL_TOLERANCE, ConfigurationBox, SceneConfigurator, format_q
 
 WALL_THICKNESS = 1.0e-3  # [m] built behind open airway surfaces for collisions
 
@@ -28,8 +29,9 @@ WALL_THICKNESS = 1.0e-3  # [m] built behind open airway surfaces for collisions
 @dataclass(frozen=True)
 class SceneDescription:
     """Everything needed to rebuild a scene: anatomy (id, folder or mesh file), its
-    units and entry pose for bare meshes (mm), the instrument, designs, and the
-    decomposition parameters."""
+    units and entry pose for bare meshes (mm), the instrument, designs, the
+    decomposition parameters, and how far the tendon axis of q reaches
+    (sim.configuration.TENDON_RANGES)."""
 
     anatomy: str = "phantom-1"
     instrument: str = "steerable"
@@ -39,13 +41,14 @@ class SceneDescription:
     design: Design = field(default_factory=Design)
     endoscope: EndoscopeDesign = field(default_factory=EndoscopeDesign)
     decomposition: DecompositionParams = field(default_factory=DecompositionParams)
+    tendon_range: str = "closure"
 
 
 @dataclass
 class BuiltScene:
     """A compiled scene: spec, model, the anatomy it holds, its configurator, and
     whether the hulls came from the cache. `start_configuration` is the q of the
-    `start` keyframe (the anatomy's, with the instrument retracted if it collided)."""
+    `start` keyframe (the lab's start rule, `start_configuration`)."""
 
     description: SceneDescription
     anatomy: Anatomy
@@ -73,28 +76,73 @@ def load_scene_anatomy(description: SceneDescription) -> Anatomy:
     return _anatomy(description.anatomy, description.units, description.entry_mm, description.toward_mm)
 
 
+_WALLS: dict[tuple[str, bytes], TriangleMesh] = {}
+
+
+def tissue_wall(anatomy: Anatomy) -> TriangleMesh:
+    """The anatomy's tissue as a closed solid: its surface closed into a wall behind it
+    if open, else the surface itself (built once per process)."""
+    key = (anatomy.tissue.digest(), np.asarray(anatomy.entry_point, dtype="<f8").tobytes())
+    if key not in _WALLS:
+        if len(_WALLS) >= 8:
+            _WALLS.pop(next(iter(_WALLS)))
+        _WALLS[key] = build_tissue_wall(anatomy.tissue, anatomy.entry_point, WALL_THICKNESS)
+    return _WALLS[key]
+
+
 def tissue_hulls(anatomy: Anatomy, params: DecompositionParams) -> HullSet:
-    """Convex hulls of the anatomy's tissue wall (closed into a wall if open), cached."""
-    wall = build_tissue_wall(anatomy.tissue, anatomy.entry_point, WALL_THICKNESS)
-    return decompose(wall, params)
+    """Convex hulls of the anatomy's tissue wall, cached."""
+    return decompose(tissue_wall(anatomy), params)
 
 
-def _collision_free_start(configurator: SceneConfigurator, model: mujoco.MjModel, q0: np.ndarray) -> np.ndarray:
-    """The anatomy's start q if it touches nothing; else the instrument pulled back
-    toward its shortest protrusion, then the endoscope advanced step by step (some
-    scans' entry points sit where the inlet is narrower than the scope); an error if
-    nothing of that is free."""
+def volume_voxel(anatomy: Anatomy) -> float:
+    """Voxel of the tissue-volume grid [m]: a quarter of the surface's mean edge, within
+    0.1-0.25 mm (0.1 mm on the micro-CT scans, 0.25 mm on the coarser clinical CT)."""
+    tri = anatomy.tissue.vertices[anatomy.tissue.faces]
+    mean_edge = float(np.linalg.norm(tri[:, 1] - tri[:, 0], axis=1).mean())
+    return float(np.clip(mean_edge / 4.0, 0.1e-3, 0.25e-3))
+
+
+def tissue_volume(anatomy: Anatomy) -> TissueVolume:
+    """Which points are inside the anatomy's tissue wall (models.tissue_volume), cached."""
+    return cached_tissue_volume(tissue_wall(anatomy), volume_voxel(anatomy))
+
+
+def start_configuration(anatomy: Anatomy, box: ConfigurationBox) -> np.ndarray:
+    """The lab framework's start (facts.md): the anatomy's start configuration with the
+    fiber advance at its minimum (3 mm out of the channel); a component outside its
+    bounds (or undefined, a fixed one) is replaced by its lower bound."""
+    q = np.asarray(anatomy.start_configuration, dtype=float).copy()
+    q[5] = box.lower[5]
+    outside = ~((q >= box.lower) & (q <= box.upper))
+    q[outside] = box.lower[outside]
+    return q
+
+
+def _checked_start(configurator: SceneConfigurator, model: mujoco.MjModel, anatomy: Anatomy) -> np.ndarray:
+    """The start, or a StartCollision naming the anatomy and the pose if it touches the
+    tissue: a start is never searched around."""
+    q = start_configuration(anatomy, configurator.box)
     data = mujoco.MjData(model)
-    q = configurator.box.check(q0).copy()
-    box = configurator.box
-    for scope_advance in np.linspace(q[2], box.upper[2], 11):
-        for fiber_advance in np.linspace(q[5], box.lower[5], 21):
-            q[2], q[5] = scope_advance, fiber_advance
-            if not configurator.query(data, q).collides:
-                return q
-    raise LarynxSimError("the anatomy's entry pose puts the instrument into the tissue for every "
-                         "retraction and endoscope advance tried; check entry_point / tip_base "
-                         "(or --entry-mm / --toward-mm)")
+    depth = configurator.penetration(data, q)
+    if depth > HULL_TOLERANCE:
+        raise StartCollision(
+            f"anatomy {anatomy.name}: the start configuration puts the {_touching(configurator, data)} "
+            f"{depth * 1e3:.2f} mm into the tissue (entry point {_mm(anatomy.entry_point)} mm, axis "
+            f"{np.round(anatomy.entry_direction, 4).tolist()}, q = {format_q(q)}); give another entry pose "
+            "(anatomy.toml, or --entry-mm / --toward-mm) or initial_configuration")
+    return q
+
+
+def _touching(configurator: SceneConfigurator, data: mujoco.MjData) -> str:
+    counted = configurator.counted_contacts(data)
+    bodies = {configurator.model.body(configurator.model.geom_bodyid[g]).name.split("/")[0]
+              for g in data.contact.geom[counted].ravel()}
+    return " and the ".join(name for name in ("endoscope", "instrument") if name in bodies) or "scene"
+
+
+def _mm(point: np.ndarray) -> list[float]:
+    return np.round(np.asarray(point) * 1e3, 3).tolist()
 
 
 def build(description: SceneDescription) -> BuiltScene:
@@ -104,17 +152,18 @@ def build(description: SceneDescription) -> BuiltScene:
     hulls = tissue_hulls(anatomy, description.decomposition)
     spec = build_scene(anatomy, hulls.hulls, description.instrument, description.design, description.endoscope)
     model = spec.compile()
-    configurator = SceneConfigurator(model, description.instrument, description.design, description.endoscope)
-    q0 = np.asarray(anatomy.start_configuration, dtype=float).copy()
-    q0[1] = 0.0  # the start roll is built into the endoscope's base frame (models.scene)
-    if description.instrument != "steerable":
-        q0[3] = 0.0
-    start = _collision_free_start(configurator, model, q0)
+    configurator = _configurator(model, description)
+    start = _checked_start(configurator, model, anatomy)
     spec.add_key(name="start", qpos=configurator.qpos(start).tolist(), ctrl=configurator.ctrl(start).tolist())
     model = spec.compile()
-    configurator = SceneConfigurator(model, description.instrument, description.design, description.endoscope)
+    configurator = _configurator(model, description)
     return BuiltScene(description=description, anatomy=anatomy, spec=spec, model=model,
                       configurator=configurator, hulls=hulls, start_configuration=start)
+
+
+def _configurator(model: mujoco.MjModel, description: SceneDescription) -> SceneConfigurator:
+    return SceneConfigurator(model, description.instrument, description.design, description.endoscope,
+                             description.tendon_range)
 
 
 def with_instrument(description: SceneDescription, instrument: str) -> SceneDescription:

@@ -190,10 +190,20 @@ def test_folder_without_toml(tmp_path):
         load_anatomy(str(folder))
 
 
-def test_folder_without_tissue(tmp_path):
+def test_folder_with_only_the_cropped_surface(tmp_path):
+    """larynx2_c2's case: the open cropped surface is both collision and scored surface."""
     folder = make_folder(tmp_path)
     (folder / "tissue.stl").unlink()
-    with pytest.raises(InputFileError, match=r"anatomy folder '.*scanA' has no tissue.stl"):
+    a = load_anatomy(str(folder))
+    assert a.tissue is a.scored
+    assert len(a.scored.faces) == len(trimesh.load(str(folder / "tissue_cropped.stl")).faces)
+
+
+def test_folder_without_any_surface(tmp_path):
+    folder = make_folder(tmp_path, cropped=False)
+    (folder / "tissue.stl").unlink()
+    with pytest.raises(InputFileError, match=r"anatomy folder '.*scanA' has neither tissue.stl nor "
+                                             r"tissue_cropped.stl"):
         load_anatomy(str(folder))
 
 
@@ -239,13 +249,21 @@ def test_builtin_phantom_refuses_file_flags():
 
 
 @pytest.mark.skipif(not SCANS.is_dir(), reason="shared scans not present")
-@pytest.mark.parametrize("scan, roll", [("larynx3_c1", 0.0), ("larynx5_c1", 0.0), ("larynx7a", 2.36)])
+@pytest.mark.parametrize("scan, roll", [("larynx3_c1", 0.5), ("larynx5_c1", 1.4), ("larynx7a", 1.57)])
 def test_real_scans(scan, roll):
+    """The lab's revised 2021 entry poses (anatomy.toml)."""
     a = load_anatomy(str(SCANS / scan))
     assert a.name == scan and a.source == str((SCANS / scan).resolve())
     assert len(a.scored.faces) < len(a.tissue.faces)  # the cropped surface
     lo, hi = a.tissue.bounds
-    assert np.all(a.entry_point > lo) and np.all(a.entry_point < hi)
+    assert np.all(a.entry_point > lo - 2e-3) and np.all(a.entry_point < hi + 2e-3)
     assert np.linalg.norm(a.entry_direction) == pytest.approx(1.0)
-    assert a.entry_direction[2] < -0.98  # the scans look down -z
+    assert a.entry_direction[2] < -0.95  # the scans look down -z
     assert a.start_configuration[1] == roll
+
+
+@pytest.mark.skipif(not (SCANS / "larynx2_c2").is_dir(), reason="shared scans not present")
+def test_table_ii_larynx_loads_from_its_cropped_surface():
+    a = load_anatomy(str(SCANS / "larynx2_c2"))
+    assert a.tissue is a.scored
+    assert a.scored.face_areas.sum() * 1e4 == pytest.approx(36.82, abs=0.01)  # cm2, 2048.87 mm2 = 55.7 % of it

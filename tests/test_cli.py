@@ -137,13 +137,17 @@ def test_coverage_writes_every_output_and_repeats_itself(capsys, tmp_path, phant
     assert code == 0 and "phantom-1" in out and "steerable/traditional" in out and "ventricles" in out
     names = sorted(p.name for p in (tmp_path / "a").iterdir())
     assert names == ["coverage.csv", "coverage.json", "phantom-1_steerable.ply", "phantom-1_steerable.png",
-                     "phantom-1_traditional.ply", "phantom-1_traditional.png"]
+                     "phantom-1_traditional.ply", "phantom-1_traditional.png", "summary.csv"]
     doc = json.loads((tmp_path / "a" / "coverage.json").read_text())
-    assert set(doc) == {"runs", "parameters", "versions"} and doc["versions"]["mujoco"] == mujoco.__version__
+    assert set(doc) == {"summary", "runs", "parameters", "versions"}
+    assert doc["versions"]["mujoco"] == mujoco.__version__ and doc["parameters"]["protocol"] == "paper"
     first = doc["runs"][0]
-    for key in ("anatomy", "fiber", "configs", "rays_per_config", "seed", "area_cm2", "scored_area_cm2",
-                "faces_reached", "regions", "sampling_s", "rays_s"):
+    for key in ("anatomy", "fiber", "protocol", "configs", "rays_per_config", "seed", "area_cm2", "laser_cm2",
+                "paper_cm2", "strict_cm2", "scored_area_cm2", "faces_covered", "regions", "sampling_s", "rays_s"):
         assert key in first
+    assert first["area_cm2"] == first["paper_cm2"]
+    assert first["strict_cm2"] <= first["laser_cm2"] and first["paper_cm2"] <= first["laser_cm2"]
+    assert first["beam_cone_deg"] == pytest.approx(40.0) and doc["runs"][1]["beam_cone_deg"] == pytest.approx(60.0)
     assert set(first["regions"]) == {"supraglottis", "false_folds", "ventricles", "vocal_folds_superior",
                                      "vocal_folds_inferior", "subglottis"}
     assert sum(r["area_cm2"] for r in first["regions"].values()) == pytest.approx(first["area_cm2"], abs=1e-4)

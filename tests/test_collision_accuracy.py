@@ -14,12 +14,20 @@ def test_closest_point_regions_of_a_triangle():
         np.testing.assert_allclose(closest_on_triangles(np.array([p], float), a, b, c)[0], expected, atol=1e-12)
 
 
+def _into_the_larynx(built) -> np.ndarray:
+    """The start with the scope and the fiber half advanced (normalised): the sweep
+    around it sees both colliding and free configurations."""
+    u = built.configurator.box.normalize(built.start_configuration)
+    u[2], u[5] = 0.5, 0.6
+    return u
+
+
 @pytest.mark.parametrize("instrument", ["steerable", "traditional"])
 def test_hull_contacts_match_the_real_surface(phantom_scenes, instrument):
     built = phantom_scenes[instrument]
     box = built.configurator.box
     rng = np.random.default_rng(7)
-    around_start = np.clip(box.normalize(built.start_configuration) + rng.normal(0, 0.15, (160, 6)), 0, 1)
+    around_start = np.clip(_into_the_larynx(built) + rng.normal(0, 0.2, (160, 6)), 0, 1)
     side = SurfaceSide(built.anatomy.tissue, built.anatomy.entry_point, built.anatomy.entry_direction)
     result = sweep(built, box.denormalize(around_start), side)
     assert result.configurations >= 100
@@ -34,8 +42,8 @@ def test_hull_contacts_match_a_real_scan(scan_scenes, instrument):
     built = scan_scenes[instrument]
     box = built.configurator.box
     rng = np.random.default_rng(0)
-    around_start = np.clip(box.normalize(built.start_configuration) + rng.normal(0, 0.15, (300, 6)), 0, 1)
+    around_start = np.clip(_into_the_larynx(built) + rng.normal(0, 0.2, (300, 6)), 0, 1)
     result = sweep(built, box.denormalize(around_start), ClosedSolid(built.anatomy.tissue))
-    assert result.configurations >= 200 and result.truth_collisions >= 50
+    assert result.configurations >= 200 and 50 <= result.truth_collisions <= 0.9 * result.configurations
     assert result.false_free_rate <= 0.08
     assert result.false_collision_rate <= 0.12

@@ -70,12 +70,16 @@ def test_tip_pose_is_the_swaney_tip_carried_by_the_scope(steerable):
     np.testing.assert_allclose(result.tip_pose, expected, atol=2e-6)
 
 
-def test_camera_pose_looks_along_the_scope_axis_at_the_entry(steerable):
+def test_camera_pose_looks_along_the_scope_axis_behind_the_entry(steerable):
+    """The lab's placement: at zero advance the tip face is 41.6 - 37.14 = 4.46 mm
+    behind the entry point, the camera 1.25 mm off the axis."""
     _, data, configurator = steerable
     result = configurator.query(data, np.zeros(6))
     np.testing.assert_allclose(result.camera_pose[:3, 2], ANATOMY.entry_direction, atol=1e-12)
-    assert np.linalg.norm(result.camera_pose[:3, 3] - ANATOMY.entry_point) == pytest.approx(1.25e-3)
-    assert (result.camera_pose[:3, 3] - ANATOMY.entry_point) @ ANATOMY.entry_direction == pytest.approx(0, abs=1e-12)
+    offset = result.camera_pose[:3, 3] - ANATOMY.entry_point
+    assert offset @ ANATOMY.entry_direction == pytest.approx(-4.46e-3, abs=1e-9)
+    lateral = offset - (offset @ ANATOMY.entry_direction) * ANATOMY.entry_direction
+    assert np.linalg.norm(lateral) == pytest.approx(1.25e-3)
 
 
 def test_notches_inside_the_channel_stay_straight(steerable):
@@ -88,12 +92,27 @@ def test_notches_inside_the_channel_stay_straight(steerable):
     assert notches[-1] == pytest.approx(kin.notch_closure_angle)  # ... and takes the tendon up to its stop
 
 
+FACE = 4.46e-3  # the tip face sits this far behind the entry point at zero advance
+
+
 def test_collision_with_a_hull_in_front_of_the_fiber():
     tip_dir = ANATOMY.entry_direction
-    block = _box_hull(ANATOMY.entry_point + (L + 10e-3) * tip_dir, 2e-3)
+    block = _box_hull(ANATOMY.entry_point + (L - FACE + 10e-3) * tip_dir, 2e-3)
     model, data, configurator = _configured("traditional", [block])
-    assert not configurator.query(data, [0, 0, 0, 0, 0, 0]).collides  # tip 16 mm out, block at 24-28 mm
+    assert not configurator.query(data, [0, 0, 0, 0, 0, 0]).collides  # tip 10 mm short of the block's centre
     assert configurator.query(data, [0, 0, 0.01, 0, 0, 0]).collides  # 10 mm further: inside the block
+
+
+def test_the_scope_is_checked_from_its_base_to_its_tip_face():
+    axis, entry = ANATOMY.entry_direction, ANATOMY.entry_point
+    ahead = _box_hull(entry + 3e-3 * axis + np.cross(axis, [1.0, 0, 0]) * 3.5e-3, 1e-3)  # beside the tip face
+    model, data, configurator = _configured("traditional", [ahead])
+    assert not configurator.query(data, [0, 0, 0, 0, 0, 0]).collides  # the face is 4.46 mm short of it
+    assert configurator.query(data, [0, 0, 0.009, 0, 0, 0]).collides  # the scope body reaches it
+    behind = _box_hull(entry - (41.6e-3 + 10e-3) * axis, 4e-3)  # 10 mm behind the base, around the axis
+    model, data, configurator = _configured("traditional", [behind])
+    assert not configurator.query(data, [0, 0, 0, 0, 0, 0]).collides  # the shaft pieces there are not counted
+    assert configurator.penetration(data, [0, 0, 0, 0, 0, 0]) == 0.0
 
 
 def test_ctrl_holds_the_configuration(steerable):
@@ -105,24 +124,22 @@ def test_ctrl_holds_the_configuration(steerable):
     assert ctrl[model.actuator("instrument/advance").id] == pytest.approx(0.001)
 
 
-def test_scope_tip_probes_flag_a_tip_face_inside_a_tissue_hull(phantom_scenes):
+def test_a_tip_face_inside_a_tissue_hull_always_collides(phantom_scenes):
     """Truth: the camera or channel-exit point lies inside one of the convex tissue hulls
-    (half-space test). The probes (0.1 mm spheres) agree on random configurations."""
+    (half-space test); the scope's collision geoms then touch that hull."""
     from scipy.spatial import ConvexHull
 
     built = phantom_scenes["steerable"]
     configurator, data = built.configurator, built.new_data()
     planes = [ConvexHull(h.vertices).equations for h in built.hulls.hulls]
     rng = np.random.default_rng(3)
-    agree = inside_count = 0
-    configs = configurator.box.denormalize(rng.random((300, 6)))
-    for q in configs:
+    inside_count = 0
+    for q in configurator.box.denormalize(rng.random((300, 6))):
         answer = configurator.query(data, q)
         points = np.array([data.site_xpos[model_site] for model_site in
                            (built.model.site("endoscope/camera").id, built.model.site("endoscope/channel_exit").id)])
-        inside = any(np.any(np.all(points @ p[:, :3].T + p[:, 3] <= 0.0, axis=1)) for p in planes)
+        inside = any(np.any(np.all(points @ p[:, :3].T + p[:, 3] <= -1e-5, axis=1)) for p in planes)
         inside_count += inside
-        agree += inside == answer.scope_in_tissue
+        assert answer.collides or not inside
     assert inside_count >= 10  # random q push the scope tip into the wall often enough to test
-    assert agree / len(configs) >= 0.97
-    assert not configurator.query(data, built.start_configuration).scope_in_tissue
+    assert not configurator.query(data, built.start_configuration).collides

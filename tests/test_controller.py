@@ -22,7 +22,8 @@ from sim.scene_builder import SceneDescription, build
 
 # Taller notches closer together: closed, the sheath would bend the fiber to 3.4 mm.
 TIGHT = Design(sheath=SheathDesign(n_notches=8, notch_height=0.25e-3, notch_spacing=0.8e-3))
-FREE_ROLL = -math.pi / 2  # bending toward the posterior wall of phantom-1, where there is room
+FREE_ROLL = math.pi  # with the sheath all out (FREE_ADVANCE), bending where phantom-1 leaves room
+FREE_ADVANCE = 0.0  # every notch past the channel exit
 PAPER_ARM = SheathKinematics(SheathDesign()).moment_arm  # m of tendon per rad
 # Measured-looking calibration: 70 % of the nominal slope, 10 deg pre-curvature.
 CALIBRATION = TendonCalibration(slope=0.7 / PAPER_ARM, intercept=math.radians(10.0))
@@ -41,7 +42,7 @@ def bend_angle(built, data) -> float:
                      for i in range(n)))
 
 
-def settle(built, controller, q, steps=400):
+def settle(built, controller, q, steps=5000):  # the fiber advances 13 mm from the start at 3.2 mm/s
     data = built.new_data()
     controller.set_target(q)
     controller.step(data, steps)
@@ -103,7 +104,7 @@ def test_rate_limits_hold_at_every_step(scene):
     controller.step(data, 1)
     assert controller.at_target
     assert np.all(box.lower <= controller.setpoint) and np.all(controller.setpoint <= box.upper)
-    assert expected_steps == math.ceil(10e-3 / 3.2e-3 / controller.dt)
+    assert expected_steps == math.ceil((10e-3 - controller.start[5]) / 3.2e-3 / controller.dt)
 
 
 def test_targets_outside_the_box_are_refused(scene):
@@ -117,7 +118,7 @@ def test_targets_outside_the_box_are_refused(scene):
 def test_nominal_tendon_follows_the_swaney_model(scene):
     controller = Controller(scene)
     q = controller.start.copy()
-    q[3], q[4] = 1.0e-3, FREE_ROLL
+    q[3], q[4], q[5] = 1.0e-3, FREE_ROLL, FREE_ADVANCE
     data = settle(scene, controller, q)
     assert instrument_contacts(scene, data) == 0
     assert math.degrees(bend_angle(scene, data)) == pytest.approx(math.degrees(1.0e-3 / PAPER_ARM), abs=0.5)
@@ -129,12 +130,12 @@ def test_bend_limit_clamp_is_active_for_a_tight_design(phantom_scenes):
     limit = bend_limited_displacement(TIGHT)
     assert controller.tendon_limit == pytest.approx(limit)
     q = controller.start.copy()
-    q[3], q[4] = controller.box.upper[3], FREE_ROLL  # ask for full closure
+    q[3], q[4], q[5] = controller.box.upper[3], FREE_ROLL, FREE_ADVANCE  # ask for full closure
     controller.set_target(q)
     assert controller.target[3] == pytest.approx(limit)
     data = built.new_data()
     tendon = built.model.actuator("instrument/tendon").id
-    for _ in range(100):
+    for _ in range(1250):
         controller.step(data, 4)
         assert data.ctrl[tendon] <= limit * (1 + 1e-12)
     assert instrument_contacts(built, data) == 0
@@ -158,7 +159,7 @@ def test_calibration_sets_the_settled_bend_angle(phantom_scenes):
     built = build(calibrated_description(SceneDescription(anatomy="phantom-1", instrument="steerable"), CALIBRATION))
     controller = Controller(built, CALIBRATION)
     q = controller.start.copy()
-    q[4] = FREE_ROLL
+    q[4], q[5] = FREE_ROLL, FREE_ADVANCE
     angles = {}
     for dl in (0.0, 0.5e-3, 1.0e-3):
         q[3] = dl

@@ -1,21 +1,41 @@
-from analysis.coverage_report import coverage_table
+import pytest
+
+from analysis.coverage_report import coverage_table, summarize, summary_csv_rows
 
 
-def _record(anatomy, fiber, area, regions):
-    return {"anatomy": anatomy, "fiber": fiber, "area_cm2": area, "scored_area_cm2": 20.0,
-            "regions": {name: {"area_cm2": a, "scored_area_cm2": 5.0} for name, a in regions.items()}}
+def _record(anatomy, fiber, area, regions, seed=0, protocol="paper"):
+    """A run record: the protocol's area and the three measures (laser > paper > strict)."""
+    def areas(a):
+        return {"area_cm2": a, "laser_cm2": a + 1.0, "paper_cm2": a, "strict_cm2": a - 0.5}
+
+    return {"anatomy": anatomy, "fiber": fiber, "protocol": protocol, "seed": seed, "scored_area_cm2": 20.0,
+            **areas(area), "regions": {name: {**areas(a), "scored_area_cm2": 5.0} for name, a in regions.items()}}
 
 
 def test_table_has_fibers_as_columns_and_the_ratio():
-    text = coverage_table([_record("phantom-1", "traditional", 4.0, {"ventricles": 0.5}),
-                           _record("phantom-1", "steerable", 9.0, {"ventricles": 2.0})])
-    header, _, total, region = text.splitlines()
-    assert header.split() == ["anatomy", "/", "region", "traditional_cm2", "steerable_cm2", "scored_cm2",
+    text = coverage_table(summarize([_record("phantom-1", "traditional", 4.0, {"ventricles": 0.5}),
+                                     _record("phantom-1", "steerable", 9.0, {"ventricles": 2.0})]))
+    title, header, _, total, region = text.splitlines()
+    assert title == "protocol: paper"
+    assert header.split() == ["anatomy", "/", "region", "traditional_cm2", "steerable_cm2", "traditional_laser_cm2",
+                              "steerable_laser_cm2", "traditional_strict_cm2", "steerable_strict_cm2", "scored_cm2",
                               "steerable/traditional"]
-    assert total.split() == ["phantom-1", "4.00", "9.00", "20.00", "2.25x"]
-    assert region.split() == ["ventricles", "0.50", "2.00", "5.00", "4.00x"]
+    assert total.split() == ["phantom-1", "4.00", "9.00", "5.00", "10.00", "3.50", "8.50", "20.00", "2.25x"]
+    assert region.split() == ["ventricles", "0.50", "2.00", "1.50", "3.00", "0.00", "1.50", "5.00", "4.00x"]
 
 
 def test_one_fiber_only_has_no_ratio():
-    text = coverage_table([_record("scan", "steerable", 3.0, {})])
+    text = coverage_table(summarize([_record("scan", "steerable", 3.0, {})]))
     assert "steerable/traditional" not in text and "3.00" in text
+
+
+def test_seeds_give_mean_and_sample_standard_deviation():
+    records = [_record("scan", "steerable", a, {"ventricles": a / 2}, seed=s) for s, a in enumerate((1.0, 2.0, 6.0))]
+    summary = summarize(records)
+    whole, ventricles = summary
+    assert whole["seeds"] == [0, 1, 2] and whole["region"] is None and ventricles["region"] == "ventricles"
+    assert whole["area_cm2_mean"] == pytest.approx(3.0)
+    assert whole["area_cm2_std"] == pytest.approx(2.6457513, rel=1e-6)  # sqrt(((2)^2 + 1 + 3^2) / 2)
+    assert whole["laser_cm2_mean"] == pytest.approx(4.0) and ventricles["strict_cm2_mean"] == pytest.approx(1.0)
+    assert "3.00 +- 2.65" in coverage_table(summary)
+    assert summary_csv_rows(summary)[0]["seeds"] == "0;1;2" and summary_csv_rows(summary)[0]["region"] == ""

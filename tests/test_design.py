@@ -3,7 +3,7 @@ import math
 
 import pytest
 
-from models.design import Design, FiberDesign, SheathDesign, design_from_toml, design_to_toml, load_design
+from models.design import LAB_DESIGN, Design, FiberDesign, SheathDesign, design_from_toml, design_to_toml, load_design
 from models.errors import InputFileError, LarynxSimError, ParameterError
 
 
@@ -13,7 +13,28 @@ def test_defaults_are_the_paper_prototype():
     assert (s.outer_diameter, s.inner_diameter) == (1.1e-3, 0.9e-3)
     assert s.youngs_modulus == 40e9
     assert (f.cladding_diameter, f.numerical_aperture, f.min_bend_radius) == (0.225e-3, 0.5, 6e-3)
-    assert math.degrees(f.beam_divergence) == pytest.approx(40.0)
+    assert f.beam_divergence is None  # the fiber's own cone: 2 asin(NA)
+    assert math.degrees(f.beam_cone) == pytest.approx(60.0)
+    assert math.degrees(Design().beam_cone("traditional")) == pytest.approx(40.0)
+
+
+def test_beam_divergence_wider_than_the_fiber_allows_is_refused():
+    with pytest.raises(ParameterError,
+                       match=r"fiber.beam_divergence_deg = 70 is not allowed: must be in \(0, 60\] deg"):
+        design_from_toml("[fiber]\nbeam_divergence_deg = 70\n")
+    narrower = design_from_toml("[fiber]\nbeam_divergence_deg = 40\n")
+    assert math.degrees(narrower.beam_cone("steerable")) == pytest.approx(40.0)
+    other_na = design_from_toml("[fiber]\nnumerical_aperture = 0.22\n")
+    assert math.degrees(other_na.fiber.beam_cone) == pytest.approx(2 * math.degrees(math.asin(0.22)))
+
+
+def test_the_traditional_fiber_has_its_own_table_and_the_lab_design_no_end_cap():
+    design = design_from_toml("[traditional_fiber]\ndiameter_mm = 0.4\nbeam_divergence_deg = 30\n")
+    assert design.traditional.diameter == pytest.approx(0.4e-3)
+    assert math.degrees(design.beam_cone("traditional")) == pytest.approx(30.0)
+    assert LAB_DESIGN.sheath.end_cap_length == 0.0 and LAB_DESIGN.sheath.notch_width == pytest.approx(0.935e-3)
+    over_lab = design_from_toml("[sheath]\nn_notches = 8\n", base=LAB_DESIGN)
+    assert over_lab.sheath.n_notches == 8 and over_lab.sheath.end_cap_length == 0.0
 
 
 def test_toml_round_trip_keeps_every_value():

@@ -28,8 +28,9 @@ def _tip_and_camera(model, data, curvature):
 def test_straight_scope_tip_face_and_offsets(scope):
     model, data = scope
     channel, camera, cam_mat = _tip_and_camera(model, data, 0.0)
-    np.testing.assert_allclose(channel, [1.25e-3, 0, 41.6e-3], atol=1e-12)
-    np.testing.assert_allclose(camera, [-1.25e-3, 0, 41.6e-3], atol=1e-12)
+    # The lab's scope: 25.71 + 11.43 mm from the base, camera at -y, channel at +y.
+    np.testing.assert_allclose(channel, [0, 1.25e-3, 37.14e-3], atol=1e-12)
+    np.testing.assert_allclose(camera, [0, -1.25e-3, 37.14e-3], atol=1e-12)
     np.testing.assert_allclose(-cam_mat[:, 2], [0, 0, 1], atol=1e-12)  # looks along the tip axis
     assert model.cam_fovy[0] == pytest.approx(85.0)
 
@@ -45,8 +46,8 @@ def test_hinge_chain_approximates_constant_curvature(scope):
     np.testing.assert_allclose(axis, [math.sin(theta), 0, math.cos(theta)], atol=1e-12)
     arc_end = np.array([(1 - math.cos(theta)) / kappa, 0, math.sin(theta) / kappa])
     face_centre = arc_end + DESIGN.tip_length * axis
-    centre_from_camera = camera + DESIGN.camera_offset * np.array([math.cos(theta), 0, -math.sin(theta)])
-    assert np.linalg.norm(centre_from_camera - face_centre) < 0.2e-3  # chord error of 10 hinges
+    centre_from_camera = camera + DESIGN.camera_offset * np.array([0, 1, 0])  # the bend keeps y
+    assert np.linalg.norm(centre_from_camera - face_centre) < 0.05e-3  # chord error of 10 hinges
 
 
 def test_bending_hinges_are_coupled_in_physics(scope):

@@ -3,12 +3,14 @@ to a "phantom frame" by a known transform, registered back by fiducials, and the
 reached equals the one computed directly in the mesh frame."""
 
 import json
+import math
 
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
 from analysis.coverage_map import coverage_areas
+from models.design import Design
 from models.errors import ParameterError
 from models.phantom import build_phantom
 from sim.cli import main
@@ -67,9 +69,10 @@ def _write_csv(path, columns, rows):
 
 
 def test_defaults_are_the_coverage_run_s():
+    """A coverage run's rays, range and seed, and the steerable sheath's own beam cone."""
     ours, theirs = PhantomParams(), CoverageParams()
-    assert (ours.rays, ours.divergence, ours.laser_range, ours.seed) == (
-        theirs.rays, theirs.divergence, theirs.laser_range, theirs.seed)
+    assert (ours.rays, ours.laser_range, ours.seed) == (theirs.rays, theirs.laser_range, theirs.seed)
+    assert ours.divergence == pytest.approx(math.radians(60.0)) == Design().beam_cone("steerable")
 
 
 def test_beam_pose_points_along_the_direction():

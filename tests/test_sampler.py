@@ -35,11 +35,11 @@ def _wall_tissue() -> TriangleMesh:
     return TriangleMesh(vertices=v, faces=f)
 
 
-def _query(tip_mm, collides=False, camera_pose=None, scope_in_tissue=False) -> ConfigurationQuery:
+def _query(tip_mm, collides=False, camera_pose=None) -> ConfigurationQuery:
     tip = np.eye(4)
     tip[:3, 3] = np.asarray(tip_mm, float) * 1e-3
     return ConfigurationQuery(tip_pose=tip, camera_pose=np.eye(4) if camera_pose is None else camera_pose,
-                              collides=collides, scope_in_tissue=scope_in_tissue)
+                              collides=collides)
 
 
 def _at(dist_mm, angle_deg):
@@ -64,12 +64,6 @@ def test_validity_checks_each_protocol_condition(tip_mm, collides, expected):
     validity = TipValidity(_wall_tissue(), EndoscopeDesign())
     assert validity.reason(_query(tip_mm, collides)) == expected
     assert validity(_query(tip_mm, collides)) is (expected is None)
-
-
-def test_scope_tip_in_tissue_is_rejected_after_collision():
-    validity = TipValidity(_wall_tissue(), EndoscopeDesign())
-    assert validity.reason(_query((0, 0, 10), scope_in_tissue=True)) == "scope_in_tissue"
-    assert validity.reason(_query((0, 0, 10), collides=True, scope_in_tissue=True)) == "collision"
 
 
 def test_validity_uses_the_camera_z_axis_and_position():
@@ -99,7 +93,7 @@ def test_same_seed_same_samples_other_seed_differs(phantom_scenes, samples):
 def test_every_accepted_configuration_is_valid_when_rechecked(phantom_scenes, samples, instrument):
     built, s = phantom_scenes[instrument], samples[instrument]
     assert s.q.shape == (N, 6) and s.tip_poses.shape == s.camera_poses.shape == (N, 4, 4)
-    np.testing.assert_array_equal(s.q[0], built.start_configuration)
+    assert not np.any(np.all(s.q == built.start_configuration, axis=1))  # the root is not recorded
     box, data = built.configurator.box, built.new_data()
     engine = make_ray_engine(built.anatomy.tissue, backend="mujoco")  # the other backend
     lo, hi = built.anatomy.tissue.bounds
@@ -124,7 +118,8 @@ def test_every_accepted_configuration_is_valid_when_rechecked(phantom_scenes, sa
 def test_tree_grows_in_steps_of_at_most_step(phantom_scenes, samples, step):
     built = phantom_scenes["steerable"]
     s = samples["steerable"] if step == 0.06 else sample_configurations(built, 200, seed=3, step=step)
-    u = np.array([built.configurator.box.normalize(q) for q in s.q])
+    box = built.configurator.box
+    u = np.array([box.normalize(q) for q in np.concatenate([built.start_configuration[None], s.q])])
     gaps = np.array([np.linalg.norm(u[:i] - u[i], axis=1).min() for i in range(1, len(u))])
     assert gaps.max() <= step + 1e-9
     assert np.median(gaps) > 0.5 * step  # it does step, not creep
@@ -171,22 +166,26 @@ def test_exhausted_attempts_raise_with_the_counts(phantom_scenes):
         sample_configurations(phantom_scenes["steerable"], 100, seed=0, max_attempts=20)
 
 
-@pytest.mark.parametrize("instrument, u, reason", [
-    ("steerable", [0.5, 0.5, 0.5, 1.0, 0.5, 1.0], "collision"),  # full tendon, fiber out: into the wall
-    ("traditional", [1.0, 0.5, 1.0, 0.0, 0.5, 1.0], "out_of_bounds"),  # scope bent out of the phantom
-])
-def test_invalid_start_configuration_raises(phantom_scenes, instrument, u, reason):
-    built = phantom_scenes[instrument]
-    q = built.configurator.box.denormalize(np.array(u))
-    answer = built.configurator.query(built.new_data(), q)
-    if reason == "collision":
-        assert answer.collides
+def test_start_is_the_root_only_and_must_not_collide(phantom_scenes):
+    """The lab's rule: a start that collides is an error; one that is merely out of
+    view or out of bounds roots the tree but is not a sample."""
+    built = phantom_scenes["steerable"]
+    box = built.configurator.box
+    colliding = box.denormalize(np.array([0.5, 0.5, 0.5, 1.0, 0.5, 1.0]))  # full tendon, fiber out: into the wall
+    assert built.configurator.query(built.new_data(), colliding).collides
+    with pytest.raises(LarynxSimError, match="start configuration touches the tissue"):
+        sample_configurations(replace(built, start_configuration=colliding), 10, seed=0)
+    validity, data = TipValidity.for_scene(built), built.new_data()
+    rng = np.random.default_rng(0)
+    u0 = box.normalize(built.start_configuration)
+    for u in np.clip(u0 + rng.normal(0.0, 0.15, (2000, 6)), 0, 1):  # near the start: free but no sample
+        outside = box.denormalize(u)
+        if validity.reason(built.configurator.query(data, outside)) in ("out_of_view", "hidden"):
+            break
     else:
-        assert not answer.collides
-        lo, hi = built.anatomy.tissue.bounds
-        assert np.any(answer.tip_pose[:3, 3] < lo) or np.any(answer.tip_pose[:3, 3] > hi)
-    with pytest.raises(LarynxSimError, match=f"start configuration is not valid.*{reason}"):
-        sample_configurations(replace(built, start_configuration=q), 10, seed=0)
+        pytest.fail("no free but invalid configuration found")
+    s = sample_configurations(replace(built, start_configuration=outside), 10, seed=0)
+    assert len(s.q) == 10 and not np.any(np.all(s.q == outside, axis=1))
 
 
 def test_draws_outside_every_domain_cost_no_query(phantom_scenes, monkeypatch):
@@ -197,15 +196,14 @@ def test_draws_outside_every_domain_cost_no_query(phantom_scenes, monkeypatch):
     original = built.configurator.query
     monkeypatch.setattr(built.configurator, "query", lambda data, q: calls.append(1) or original(data, q))
     s = sample_configurations(built, 400, seed=2, local=0.0)
-    assert len(calls) == s.attempts - s.rejections["duplicate"]  # the start's query included
+    assert len(calls) == s.attempts - s.rejections["duplicate"] + 1  # and the start's query
     narrow = sample_configurations(built, 400, seed=2, local=0.0, domain=1.0)
     assert narrow.acceptance_rate > s.acceptance_rate  # smaller domains: fewer doomed steps
 
 
 def test_real_scan_sampling_does_not_stall(scan_scenes):
-    """larynx3_c1 leaves the steerable sheath a thin free region around the entry (the
-    channel exit faces the vocal folds 6 mm ahead); plain RRT accepted about 1 in 700
-    steps there. Now 2000 configurations come within 10 attempts each, all valid."""
+    """On larynx3_c1, with the scope checked too, 2000 configurations come within 10
+    attempts each (dynamic domains), all valid."""
     built = scan_scenes["steerable"]
     s = sample_configurations(built, 2000, seed=0)
     assert s.attempts <= 10 * 2000

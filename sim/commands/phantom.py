@@ -99,7 +99,8 @@ def register(subparsers) -> None:
     p.add_argument("--registration", required=True, metavar="T.json", help="phantom -> mesh transform (mm)")
     p.add_argument("--tip-poses", required=True, metavar="POSES.csv", help="tracked tip poses, phantom frame (mm)")
     p.add_argument("--rays", type=int, default=1_000, help="laser rays per pose (default 1000)")
-    p.add_argument("--divergence-deg", type=float, default=40.0, help="full beam divergence [deg] (default 40)")
+    p.add_argument("--divergence-deg", type=float, default=60.0,
+                   help="full beam divergence [deg] (default 60: 2 asin(NA) of the sheath's FP200ERT fiber)")
     p.add_argument("--laser-range-mm", type=float, default=3.0, help="laser range [mm] (default 3)")
     p.add_argument("--seed", type=int, default=0, help="random seed of the rays (default 0)")
     p.add_argument("--out", metavar="DIR", help="output folder (default results/phantom-<timestamp>/)")

@@ -1,0 +1,170 @@
+"""The lab framework's validity test of a configuration (facts.md), vectorised.
+
+In this order, the first failure naming the rejection:
+1. "out_of_view": the fiber tip, in the camera frame, has z <= far (50 mm) and lies
+   within fov / 2 (42.5 deg) of the camera axis (no near limit);
+2. "hidden": the segment from the camera to the tip crosses no face of the tissue
+   surface before the tip;
+3. "collision": none of the lab's surface points is inside the tissue volume: 10
+   points around each ring of the endoscope (radius 2.69 mm, rings at most 0.7 mm apart
+   along its backbone from the base to the tip face), 10 around each ring of the
+   instrument (its outer radius, at most 0.3 mm apart, from the channel exit to the
+   tip), and the tip itself; and (`guard`, this project's addition) no scope or
+   instrument geom of the MuJoCo scene sinks deeper than HULL_TOLERANCE into the
+   tissue hulls: between the lab's points 3-5 % of its valid configurations do, by up
+   to 0.4 mm;
+4. "out_of_bounds": the tip lies inside the tissue surface's axis-aligned bounds.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from models.endoscope_kinematics import EndoscopeKinematics
+from models.instrument_kinematics import InstrumentChain
+from models.tissue_volume import TissueVolume
+from sim.configuration import HULL_TOLERANCE
+from sim.rays import EmbreeRayEngine
+
+LAB_REASONS = ("out_of_view", "hidden", "collision", "out_of_bounds")
+VALID = -1  # reason code of a valid configuration; else the index into LAB_REASONS
+
+
+@dataclass(frozen=True)
+class LabSurfacePoints:
+    """How the lab samples the robot's surface for its collision test [m]."""
+
+    scope_ring_spacing: float = 0.7e-3
+    instrument_ring_spacing: float = 0.3e-3
+    points_per_ring: int = 10
+
+
+def ring(radius: float, count: int) -> np.ndarray:
+    """(count, 3) points on a circle of `radius` [m] in a frame's x-y plane."""
+    phi = 2.0 * np.pi * np.arange(count) / count
+    return np.column_stack([radius * np.cos(phi), radius * np.sin(phi), np.zeros(count)])
+
+
+def ring_points(frames: np.ndarray, offsets: np.ndarray) -> np.ndarray:
+    """(K * P, 3) points `offsets` (P, 3) placed in each of `frames` (K, 4, 4)."""
+    points = np.matmul(frames[:, :3, :3], offsets.T) + frames[:, :3, 3:4]
+    return points.transpose(0, 2, 1).reshape(-1, 3)
+
+
+@dataclass
+class LabPoses:
+    """Poses of a batch of configurations, world [m]: tips (N, 4, 4), cameras
+    (N, 4, 4), channel exits (N, 4, 4)."""
+
+    tip: np.ndarray
+    camera: np.ndarray
+    exit: np.ndarray
+
+
+class LabValidity:
+    """The lab's test on one scene: endoscope and instrument kinematics, the tissue
+    volume, and a ray engine on the tissue surface (occlusion, bounds)."""
+
+    def __init__(self, endoscope: EndoscopeKinematics, instrument: InstrumentChain, instrument_radius: float,
+                 volume: TissueVolume, surface: EmbreeRayEngine, points: LabSurfacePoints = LabSurfacePoints(),
+                 eps: float = 1e-6, guard: Callable[[np.ndarray], np.ndarray] | None = None):
+        self.endoscope, self.instrument, self.volume, self.surface = endoscope, instrument, volume, surface
+        self.points, self.eps, self.guard = points, float(eps), guard
+        design = endoscope.design
+        self.cos_half_fov = float(np.cos(0.5 * design.camera_fov))
+        self.far = float(design.camera_far)
+        self.bounds = np.asarray(surface.mesh.bounds, dtype=float)
+        self._scope_ring = ring(design.radius, points.points_per_ring)
+        self._instrument_ring = ring(instrument_radius, points.points_per_ring)
+
+    @classmethod
+    def for_scene(cls, built, points: LabSurfacePoints = LabSurfacePoints()) -> "LabValidity":
+        """The lab's test on a `BuiltScene`: its placement, instrument and designs, the
+        tissue volume of its wall (cached) and its tissue surface."""
+        from models.endoscope_kinematics import base_pose
+        from sim.scene_builder import tissue_volume
+
+        d = built.description
+        anatomy = built.anatomy
+        endoscope = EndoscopeKinematics(base_pose(anatomy.entry_point, anatomy.entry_point + anatomy.entry_direction,
+                                                  d.endoscope), d.endoscope)
+        steerable = d.instrument == "steerable"
+        instrument = InstrumentChain(d.design, steerable=steerable)
+        radius = d.design.sheath.outer_radius if steerable else d.design.traditional.diameter / 2.0
+        data = built.new_data()
+
+        def sinks(q: np.ndarray) -> np.ndarray:
+            return np.array([built.configurator.penetration(data, qi) > HULL_TOLERANCE for qi in q], dtype=bool)
+
+        return cls(endoscope, instrument, radius, tissue_volume(anatomy), EmbreeRayEngine(anatomy.tissue), points,
+                   guard=sinks)
+
+    def poses(self, q: np.ndarray) -> LabPoses:
+        """Tip, camera and channel-exit poses of configurations q (N, 6) SI."""
+        q = np.atleast_2d(q)
+        scope_tip = self.endoscope.tip(q)
+        exit_pose = self.endoscope.channel(scope_tip)
+        tip, _ = self.instrument.frames(exit_pose, q)
+        return LabPoses(tip=tip, camera=self.endoscope.camera(scope_tip), exit=exit_pose)
+
+    def collides(self, q: np.ndarray, poses: LabPoses) -> np.ndarray:
+        """(N,) bool: some surface point of configuration i is inside the tissue. Rings
+        whose centre is farther from the tissue than their radius are skipped."""
+        scope = self.endoscope.backbone(q, self.points.scope_ring_spacing)
+        tip, instrument = self.instrument.frames(poses.exit, q, spacing=self.points.instrument_ring_spacing)
+        hit = self.volume.contains(tip[:, :3, 3])
+        for frames, offsets in ((instrument, self._instrument_ring), (scope, self._scope_ring)):
+            todo = np.flatnonzero(~hit)
+            if len(todo) == 0:
+                break
+            frames = frames[todo]
+            stations = frames.shape[1]
+            near = self.volume.distance_bound(frames[:, :, :3, 3].reshape(-1, 3)) <= self.radius_of(offsets)
+            if not near.any():
+                continue
+            flat = frames.reshape(-1, 4, 4)[near]
+            owner = np.repeat(np.flatnonzero(near) // stations, len(offsets))
+            inside = self.volume.contains(ring_points(flat, offsets))
+            hit[todo[np.unique(owner[inside])]] = True
+        return hit
+
+    @staticmethod
+    def radius_of(offsets: np.ndarray) -> float:
+        return float(np.sqrt((offsets ** 2).sum(axis=1)).max())
+
+    def reasons(self, q: np.ndarray) -> tuple[np.ndarray, LabPoses]:
+        """Reason codes (N,) (VALID or an index into LAB_REASONS) and the poses."""
+        q = np.atleast_2d(q)
+        poses = self.poses(q)
+        reason = np.full(len(q), VALID, dtype=np.int8)
+        camera, view = poses.camera[:, :3, 3], poses.camera[:, :3, 2]
+        v = poses.tip[:, :3, 3] - camera
+        dist = np.sqrt(np.einsum("ij,ij->i", v, v))
+        along = np.einsum("ij,ij->i", v, view)
+        in_view = (along <= self.far) & (along >= self.cos_half_fov * dist) & (dist > 0.0)
+        reason[~in_view] = 0
+        todo = np.flatnonzero(in_view)
+        if len(todo):
+            local_camera = self.surface.to_local(camera[todo])
+            direction = (v[todo] * 1e3).astype(np.float32)  # unnormalised: t = fraction of the way
+            first = self.surface.first_faces_local(local_camera, direction,
+                                                   (1.0 - self.eps / dist[todo]).astype(np.float32))
+            hidden = first >= 0
+            reason[todo[hidden]] = 1
+            todo = todo[~hidden]
+        if len(todo):
+            hit = self.collides(q[todo], LabPoses(poses.tip[todo], poses.camera[todo], poses.exit[todo]))
+            reason[todo[hit]] = 2
+            todo = todo[~hit]
+        if len(todo) and self.guard is not None:
+            hit = self.guard(q[todo])
+            reason[todo[hit]] = 2
+            todo = todo[~hit]
+        if len(todo):
+            tip = poses.tip[todo, :3, 3]
+            out = np.any((tip < self.bounds[0]) | (tip > self.bounds[1]), axis=1)
+            reason[todo[out]] = 3
+        return reason, poses

@@ -30,6 +30,7 @@ from models.errors import ParameterError
 
 CACHE_FORMAT = 1
 AIR, TISSUE = -1, -2  # block codes; >= 0: index of a refined block
+_SHIFT = 1 << 40  # voxels; far beyond any grid
 _MAX_CROSSINGS = 256  # surfaces a ray may cross before it counts as escaped
 _STEP_MM = 1e-4  # how far past a crossing a ray starts again [mm]
 
@@ -51,10 +52,13 @@ class TissueVolume:
 
     def _block_index(self, p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Voxel indices (M, 3), flat block indices (M,) and whether inside the grid."""
-        voxel = ((p - self.origin) * (1.0 / self.voxel)).astype(np.int64)  # floor where p >= origin
+        # +_SHIFT keeps the truncation a floor for points below the grid, which then
+        # come out negative and, seen as unsigned, larger than any block count.
+        voxel = ((p - self.origin) * (1.0 / self.voxel) + _SHIFT).astype(np.int64) - _SHIFT
         b = voxel // self.block
         nx, ny, nz = self.blocks.shape
-        ok = (p >= self.origin).all(axis=1) & (b[:, 0] < nx) & (b[:, 1] < ny) & (b[:, 2] < nz)
+        u = b.view(np.uint64)
+        ok = (u[:, 0] < nx) & (u[:, 1] < ny) & (u[:, 2] < nz)
         flat = np.where(ok, (b[:, 0] * ny + b[:, 1]) * nz + b[:, 2], 0)
         return voxel, flat, ok
 
@@ -64,10 +68,14 @@ class TissueVolume:
         tissue."""
         p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
         _, flat, ok = self._block_index(p)
-        edge = self.voxel * self.block
-        hi = self.origin + np.array(self.blocks.shape) * edge
-        outside = np.linalg.norm(np.maximum(np.maximum(self.origin - p, p - hi), 0.0), axis=1) + edge
-        return np.where(ok, self.clearance.reshape(-1)[flat], outside)
+        out = self.clearance.reshape(-1)[flat].astype(np.float64)
+        far = np.flatnonzero(~ok)
+        if len(far):
+            edge = self.voxel * self.block
+            hi = self.origin + np.array(self.blocks.shape) * edge
+            gap = np.maximum(np.maximum(self.origin - p[far], p[far] - hi), 0.0)
+            out[far] = np.sqrt(np.einsum("ij,ij->i", gap, gap)) + edge
+        return out
 
     def contains(self, points: np.ndarray) -> np.ndarray:
         """(M,) bool: each point (M, 3) [m] is inside the tissue."""
@@ -148,7 +156,7 @@ def _surface_blocks(mesh: TriangleMesh, origin: np.ndarray, edge: float, shape: 
     return marked
 
 
-def build_tissue_volume(solid: TriangleMesh, voxel: float = 0.1e-3, block: int = 8) -> TissueVolume:
+def build_tissue_volume(solid: TriangleMesh, voxel: float = 0.1e-3, block: int = 4) -> TissueVolume:
     """Sample the closed, outward-wound `solid` [m] on the two-level grid (module doc)."""
     from embreex import mesh_construction, rtcore_scene
 
@@ -205,7 +213,7 @@ def volume_key(solid: TriangleMesh, voxel: float, block: int) -> str:
     return hashlib.sha256(text.encode()).hexdigest()
 
 
-def cached_tissue_volume(solid: TriangleMesh, voxel: float = 0.1e-3, block: int = 8) -> TissueVolume:
+def cached_tissue_volume(solid: TriangleMesh, voxel: float = 0.1e-3, block: int = 4) -> TissueVolume:
     """`build_tissue_volume`, from the disk cache when it holds this solid's grid."""
     path = cache_dir() / "volume" / f"{volume_key(solid, voxel, block)}.npz"
     if path.is_file():

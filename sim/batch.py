@@ -30,6 +30,18 @@ def warm_hull_cache(jobs: Sequence[CoverageJob]) -> None:
                 tissue_volume(anatomy)
 
 
+def single_threaded_blas() -> None:
+    """Pool initializer: one BLAS thread and one ray thread per worker. A run alone
+    gains from more (sim.rays.set_ray_threads); runs side by side on every core only
+    fight over them."""
+    from threadpoolctl import threadpool_limits
+
+    from sim.rays import set_ray_threads
+
+    threadpool_limits(limits=1, user_api="blas")
+    set_ray_threads(1)
+
+
 def run_coverage_batch(jobs: Sequence[CoverageJob], executor: Executor | None = None, workers: int = 1,
                        on_done: Callable[[CoverageRun], None] | None = None) -> list[CoverageRun]:
     """Run `jobs`, results in job order. Without an executor: in this process for one
@@ -44,7 +56,8 @@ def run_coverage_batch(jobs: Sequence[CoverageJob], executor: Executor | None = 
         return runs
     own = executor is None
     if own:
-        executor = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"))
+        executor = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
+                                       initializer=single_threaded_blas)
     try:
         futures = [executor.submit(run_coverage, job) for job in jobs]
         runs = []

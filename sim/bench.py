@@ -147,22 +147,56 @@ def bench_ray_stage(anatomy: str = "phantom-1", configs: int = 500, repeats: int
 
 
 def bench_protocol(anatomy: str = "phantom-1", instrument: str = "steerable", configs: int = 10_000,
-                   rays: int = 1_000) -> list[BenchResult]:
-    """Wall time of one full coverage run (scene with cached hulls, RRT sampling, ray
-    stage) in this process, one core."""
+                   rays: int = 1_000, protocol: str = "paper", target_s: float | None = 15.0) -> list[BenchResult]:
+    """Wall time of one full coverage run (scene with cached hulls and tissue volume, RRT
+    sampling, laser pass, camera pass, strict visibility) in this process, one core."""
+    from models.design import LAB_DESIGN
     from sim.coverage import CoverageJob, CoverageParams, run_coverage
     from sim.scene_builder import SceneDescription
 
-    job = CoverageJob(SceneDescription(anatomy=anatomy, instrument=instrument),
-                      CoverageParams(configs=configs, rays=rays))
-    run_coverage(CoverageJob(job.description, CoverageParams(configs=10, rays=10)))  # hulls cached, imports
+    design = LAB_DESIGN if protocol == "paper" else Design()
+    description = SceneDescription(anatomy=anatomy, instrument=instrument, design=design)
+    job = CoverageJob(description, CoverageParams(protocol=protocol, configs=configs, rays=rays))
+    run_coverage(CoverageJob(description, CoverageParams(protocol=protocol, configs=10, rays=10)))  # caches
     start = time.perf_counter()
     run = run_coverage(job)
     wall = time.perf_counter() - start
     t = run.timings
-    detail = (f"{anatomy}, {instrument}, {configs} configurations x {rays} rays: scene {t['scene_s']:.2f} s, "
-              f"sampling {t['sampling_s']:.2f} s, rays {t['rays_s']:.2f} s (target <= 30 s)")
-    return [_summary("coverage_full_protocol", [wall], 30.0, detail)]
+    target = f" (target <= {target_s:g} s)" if target_s else ""
+    detail = (f"{anatomy}, {instrument}, --protocol {protocol}, {configs} configurations x {rays} rays: scene "
+              f"{t['scene_s']:.2f} s, sampling {t['sampling_s']:.2f} s ({run.attempts} candidates), rays and camera "
+              f"pass {t['rays_s']:.2f} s{target}")
+    return [_summary(f"coverage_{protocol}", [wall], target_s, detail)]
+
+
+def bench_table2(anatomy: str, workers: int = 2) -> list[BenchResult]:
+    """Wall time of Table II on one larynx: both fibers, seeds 1-3, --protocol paper,
+    10,000 x 1,000, on `workers` processes (hulls and tissue volume cached first)."""
+    from models.design import LAB_DESIGN
+    from sim.batch import run_coverage_batch, warm_hull_cache
+    from sim.coverage import CoverageJob, CoverageParams
+    from sim.scene_builder import SceneDescription
+
+    jobs = [CoverageJob(SceneDescription(anatomy=anatomy, instrument=fiber, design=LAB_DESIGN),
+                        CoverageParams(protocol="paper", seed=seed))
+            for fiber in ("traditional", "steerable") for seed in (1, 2, 3)]
+    warm_hull_cache(jobs)
+    start = time.perf_counter()
+    runs = run_coverage_batch(jobs, workers=workers)
+    wall = time.perf_counter() - start
+    areas: dict[str, list[float]] = {}
+    for run in runs:
+        areas.setdefault(run.job.description.instrument, []).append(_area(run))
+    means = ", ".join(f"{fiber} {np.mean(a):.2f} +- {np.std(a, ddof=1):.2f} cm2" for fiber, a in areas.items())
+    detail = f"{anatomy}: six runs (2 fibers x seeds 1-3) on {workers} workers: {means} (target <= 60 s)"
+    return [_summary("table2_six_runs", [wall], 60.0, detail)]
+
+
+def _area(run) -> float:
+    from sim.scene_builder import load_scene_anatomy
+
+    scored = load_scene_anatomy(run.job.description).scored
+    return float(scored.face_areas[run.covered].sum() * 1e4)
 
 
 def bench_render(anatomy: str = "phantom-1", frames: int = 60) -> list[BenchResult]:
@@ -180,7 +214,21 @@ def bench_render(anatomy: str = "phantom-1", frames: int = 60) -> list[BenchResu
     return results
 
 
-BENCHMARKS = ("settle", "collision", "rays", "protocol", "render")
+BENCHMARKS = ("settle", "collision", "rays", "protocol", "strict", "table2", "render")
+
+
+def table2_anatomy(anatomy: str) -> str | None:
+    """Table II's larynx: `anatomy` if it is not a built-in phantom, else larynx2_c2 from
+    the shared data beside the working folder or this checkout (None if absent)."""
+    from pathlib import Path
+
+    if not anatomy.startswith("phantom-"):
+        return anatomy
+    for root in (Path.cwd(), Path(__file__).resolve().parents[1]):
+        candidate = root.parent / "shared" / "data" / "larynx" / "larynx2_c2"
+        if candidate.is_dir():
+            return str(candidate)
+    return None
 
 
 def run_benchmarks(repeats: int = 200, only: tuple[str, ...] = BENCHMARKS,
@@ -195,6 +243,15 @@ def run_benchmarks(repeats: int = 200, only: tuple[str, ...] = BENCHMARKS,
         results += bench_ray_stage(anatomy)
     if "protocol" in only:
         results += bench_protocol(anatomy)
+    if "strict" in only:
+        results += bench_protocol(anatomy, protocol="strict", target_s=None)
+    if "table2" in only:
+        table2 = table2_anatomy(anatomy)
+        if table2 is None:
+            print("larynx-sim bench: table2 skipped: needs ../shared/data/larynx/larynx2_c2 or --anatomy",
+                  file=sys.stderr)
+        else:
+            results += bench_table2(table2)
     if "render" in only:
         from sim.coverage_picture import RenderError
 

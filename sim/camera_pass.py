@@ -17,7 +17,7 @@ from sim.laser import laser_directions
 from sim.ray_stage import embree_candidate_hits
 from sim.rays import EmbreeRayEngine, first_candidate_hits, make_ray_engine, max_edge_lengths
 
-BATCH = 32  # configurations per backend call
+BATCH = 64  # configurations per backend call
 
 
 def camera_pass(mesh: TriangleMesh, reached: np.ndarray, camera_poses: np.ndarray, rays: int, half_angle: float,
@@ -40,11 +40,12 @@ def camera_pass(mesh: TriangleMesh, reached: np.ndarray, camera_poses: np.ndarra
         k = len(poses)
         local = laser_directions(rays * k, half_angle, rng).reshape(k, rays, 3)
         rotations = poses[:, :3, :3].transpose(0, 2, 1)
-        sources = np.repeat(poses[:, :3, 3], rays, axis=0)
         if fast:
             directions = np.matmul(local, rotations.astype(np.float32)).reshape(-1, 3)
-            face, _ = embree_candidate_hits(engine, engine.to_local(sources), directions, far, far, max_edge)
+            origins = np.repeat(engine.to_local(poses[:, :3, 3]), rays, axis=0)
+            face, _ = embree_candidate_hits(engine, origins, directions, far, far, max_edge)
         else:
+            sources = np.repeat(poses[:, :3, 3], rays, axis=0)
             directions = np.matmul(local.astype(np.float64), rotations).reshape(-1, 3)
             face = first_candidate_hits(engine, sources, directions, far, far, max_edge).face
         seen[ids[face[face >= 0]]] = True

@@ -247,8 +247,10 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Benchmarks, each printed with the machine's CPU model.")
     p.add_argument("--repeats", type=int, default=200,
                    help="runs per figure (default 200; collision queries run 10x as many)")
-    p.add_argument("--only", action="append", choices=["settle", "collision", "rays", "protocol", "render"],
-                   help="run only this benchmark (repeatable; default all)")
+    p.add_argument("--only", action="append",
+                   choices=["settle", "collision", "rays", "protocol", "strict", "table2", "render"],
+                   help="run only this benchmark (repeatable; default all): protocol = one paper-protocol run, "
+                        "strict = one strict run, table2 = Table II's six runs on larynx2_c2 (2 workers)")
     p.add_argument("--anatomy", metavar="ID_OR_PATH",
                    help="anatomy of every figure but the settle (default phantom-1; "
                         "a scan folder, e.g. ../shared/data/larynx/larynx3_c1, for real-anatomy figures)")

@@ -147,15 +147,30 @@ class SceneConfigurator:
 
     def qpos(self, q) -> np.ndarray:
         """Full qpos for configuration q [SI]; raises ParameterError outside the box."""
-        q = self.box.check(q)
-        qpos = self._qpos
-        qpos[self._scope_advance], qpos[self._scope_roll] = q[2], q[1]
-        qpos[self._bend] = q[0] * self._segment
-        qpos[self._fiber_advance], qpos[self._fiber_roll] = q[5], q[4]
+        return self.qpos_many(self.box.check(q)[None])[0]
+
+    def qpos_many(self, q: np.ndarray) -> np.ndarray:
+        """(N, nq) qpos for configurations q (N, 6) [SI]; ParameterError naming the first
+        component outside the box. The tendon is shared by the notches past the channel
+        exit (identical notches: each takes min(dl / free, its travel to closure), the
+        water filling of models.kinematics.share_tendon); past closure nothing moves."""
+        q = np.asarray(q, dtype=float)
+        if q.ndim != 2 or q.shape[1] != 6:
+            raise ParameterError(f"configurations must have shape (N, 6) {Q_NAMES}, got {q.shape}")
+        inside = np.all(np.isfinite(q) & (q >= self.box.lower - 1e-12) & (q <= self.box.upper + 1e-12), axis=1)
+        if not inside.all():
+            self.box.check(q[np.flatnonzero(~inside)[0]])  # raises, naming the component
+        qpos = np.repeat(self._qpos[None], len(q), axis=0)
+        qpos[:, self._scope_advance], qpos[:, self._scope_roll] = q[:, 2], q[:, 1]
+        qpos[:, self._bend] = q[:, :1] * self._segment
+        qpos[:, self._fiber_advance], qpos[:, self._fiber_roll] = q[:, 5], q[:, 4]
         if self._kin is not None:
-            tendon = min(q[3], self._kin.tendon_full_closure)  # past closure nothing moves
-            qpos[self._notches] = self._kin.free_notch_angles(tendon, self._notch_z + q[5] >= 0.0)
-        return qpos.copy()
+            free = self._notch_z[None, :] + q[:, 5:6] >= 0.0
+            count = np.maximum(free.sum(axis=1), 1)
+            share = np.minimum(np.clip(q[:, 3], 0.0, None) / count, self._kin.notch_capacities[0])
+            angles = self._kin.rest_notch_angle + share / self._kin.moment_arm
+            qpos[:, self._notches] = np.where(free, angles[:, None], 0.0)
+        return qpos
 
     def ctrl(self, q) -> np.ndarray:
         """Actuator targets that hold configuration q in the physical mode."""
@@ -201,10 +216,19 @@ class SceneConfigurator:
 
     def penetration(self, data: mujoco.MjData, q) -> float:
         """Deepest counted contact of configuration q with the tissue hulls [m] (0: none)."""
-        self.apply(data, q)
-        mujoco.mj_collision(self.model, data)
-        counted = self.counted_contacts(data)
-        return float(max(0.0, -data.contact.dist[counted].min())) if len(counted) else 0.0
+        return float(self.penetrations(data, np.asarray(q, dtype=float)[None])[0])
+
+    def penetrations(self, data: mujoco.MjData, q: np.ndarray) -> np.ndarray:
+        """(N,) deepest counted contact of each configuration (N, 6) with the tissue hulls [m]."""
+        out = np.zeros(len(q))
+        for i, qpos in enumerate(self.qpos_many(q)):
+            data.qpos[:] = qpos
+            mujoco.mj_kinematics(self.model, data)
+            mujoco.mj_collision(self.model, data)
+            counted = self.counted_contacts(data)
+            if len(counted):
+                out[i] = max(0.0, -data.contact.dist[counted].min())
+        return out
 
     def collides(self, data: mujoco.MjData) -> bool:
         """Whether the instrument out of the channel or the scope touches the tissue hulls

@@ -97,7 +97,7 @@ class LabValidity:
         data = built.new_data()
 
         def sinks(q: np.ndarray) -> np.ndarray:
-            return np.array([built.configurator.penetration(data, qi) > HULL_TOLERANCE for qi in q], dtype=bool)
+            return built.configurator.penetrations(data, q) > HULL_TOLERANCE
 
         return cls(endoscope, instrument, radius, tissue_volume(anatomy), EmbreeRayEngine(anatomy.tissue), points,
                    guard=sinks)
@@ -112,17 +112,24 @@ class LabValidity:
 
     def collides(self, q: np.ndarray, poses: LabPoses) -> np.ndarray:
         """(N,) bool: some surface point of configuration i is inside the tissue. Rings
-        whose centre is farther from the tissue than their radius are skipped."""
+        whose centre is farther from the tissue than their radius are skipped, and so are
+        the instrument's rings still inside the working channel: they lie inside the
+        scope, whose own rings (and the guard's solid geoms) check that part."""
         scope = self.endoscope.backbone(q, self.points.scope_ring_spacing)
         tip, instrument = self.instrument.frames(poses.exit, q, spacing=self.points.instrument_ring_spacing)
         hit = self.volume.contains(tip[:, :3, 3])
-        for frames, offsets in ((instrument, self._instrument_ring), (scope, self._scope_ring)):
+        parts = ((instrument, self._instrument_ring, True), (scope, self._scope_ring, False))
+        for frames, offsets, in_channel in parts:
             todo = np.flatnonzero(~hit)
             if len(todo) == 0:
                 break
             frames = frames[todo]
             stations = frames.shape[1]
-            near = self.volume.distance_bound(frames[:, :, :3, 3].reshape(-1, 3)) <= self.radius_of(offsets)
+            centres = frames[:, :, :3, 3]
+            near = self.volume.distance_bound(centres.reshape(-1, 3)) <= self.radius_of(offsets)
+            if in_channel:
+                ahead = np.einsum("nsi,ni->ns", centres - poses.exit[todo, None, :3, 3], poses.exit[todo, :3, 2])
+                near &= ahead.reshape(-1) >= -1e-9
             if not near.any():
                 continue
             flat = frames.reshape(-1, 4, 4)[near]

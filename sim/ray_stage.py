@@ -28,7 +28,7 @@ from models.endoscope_spec import EndoscopeDesign
 from sim.laser import laser_directions
 from sim.rays import EmbreeRayEngine, RayEngine, first_candidate_hits, max_edge_lengths, visible_from
 
-BATCH = 32  # configurations per backend call
+BATCH = 64  # configurations per backend call
 
 
 @dataclass

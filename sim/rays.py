@@ -21,7 +21,9 @@ shared edge) slips through to a farther face; the two backends slip on different
 
 from __future__ import annotations
 
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
+import os
 from typing import Protocol, runtime_checkable
 
 from embreex import mesh_construction, rtcore_scene
@@ -135,6 +137,41 @@ def _empty() -> RayHits:
     return RayHits(np.zeros(0, np.int64), np.zeros(0), np.zeros((0, 3)))
 
 
+_RAY_THREADS = [min(4, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1)]
+_POOL: list[ThreadPoolExecutor | None] = [None]
+_PARALLEL_MIN = 20_000  # rays below which one thread casts them all
+
+
+def set_ray_threads(threads: int) -> None:
+    """Threads that Embree queries of this process are split over (default: the cores
+    this process may use, at most 4). Embree releases the GIL, so they run at once;
+    pool workers that already fill every core take 1."""
+    if isinstance(threads, bool) or not isinstance(threads, int) or not 1 <= threads <= 64:
+        raise ParameterError(f"ray threads {threads!r} is not allowed: must be an integer in [1, 64]")
+    _RAY_THREADS[0] = threads
+    if _POOL[0] is not None:
+        _POOL[0].shutdown(wait=False)
+        _POOL[0] = None
+
+
+def _run_parallel(scene, origins: np.ndarray, directions: np.ndarray, dists: np.ndarray, hits: bool):
+    """scene.run over row chunks on the thread pool: per ray the same answer as one call."""
+    threads = _RAY_THREADS[0]
+    n = len(origins)
+    if threads == 1 or n < _PARALLEL_MIN:
+        out = scene.run(origins, directions, dists=dists, output=1 if hits else None)
+        return (out["primID"], out["tfar"]) if hits else out
+    if _POOL[0] is None:
+        _POOL[0] = ThreadPoolExecutor(max_workers=threads, thread_name_prefix="embree")
+    bounds = np.linspace(0, n, threads + 1).astype(int)
+    parts = list(_POOL[0].map(lambda i: scene.run(origins[bounds[i]:bounds[i + 1]], directions[bounds[i]:bounds[i + 1]],
+                                                  dists=dists[bounds[i]:bounds[i + 1]], output=1 if hits else None),
+                              range(threads)))
+    if hits:
+        return np.concatenate([p["primID"] for p in parts]), np.concatenate([p["tfar"] for p in parts])
+    return np.concatenate(parts)
+
+
 class EmbreeRayEngine:
     """Embree (embreex) first-hit queries; face ids are Embree's primitive ids."""
 
@@ -182,16 +219,16 @@ class EmbreeRayEngine:
                          max_distance_mm: float) -> tuple[np.ndarray, np.ndarray]:
         """First face (-1: none) within `max_distance_mm` and its distance [mm] (float32),
         origins in the Embree frame, unit directions."""
-        out = self._scene.run(origins, np.asarray(directions, dtype=np.float32),
-                              dists=np.full(len(origins), max_distance_mm, dtype=np.float32), output=1)
-        return out["primID"], out["tfar"]
+        dists = np.full(len(origins), max_distance_mm, dtype=np.float32)
+        return _run_parallel(self._scene, np.ascontiguousarray(origins, dtype=np.float32),
+                             np.ascontiguousarray(directions, dtype=np.float32), dists, hits=True)
 
     def first_faces_local(self, origins: np.ndarray, directions: np.ndarray,
                           max_distances_mm: np.ndarray) -> np.ndarray:
         """First face (-1: none) before each ray's own distance [mm], Embree frame."""
-        return self._scene.run(np.ascontiguousarray(origins, dtype=np.float32),
-                               np.asarray(directions, dtype=np.float32),
-                               dists=np.asarray(max_distances_mm, dtype=np.float32))
+        return _run_parallel(self._scene, np.ascontiguousarray(origins, dtype=np.float32),
+                             np.ascontiguousarray(directions, dtype=np.float32),
+                             np.ascontiguousarray(max_distances_mm, dtype=np.float32), hits=False)
 
 
 class MujocoRayEngine:

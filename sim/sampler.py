@@ -31,7 +31,7 @@ from scipy.spatial import cKDTree
 from models.endoscope_spec import EndoscopeDesign
 from models.errors import LarynxSimError, ParameterError
 from sim.configuration import ConfigurationQuery
-from sim.rays import RayEngine, make_ray_engine
+from sim.rays import EmbreeRayEngine, RayEngine, make_ray_engine
 
 REJECTION_REASONS = ("collision", "out_of_view", "out_of_bounds", "hidden", "duplicate")
 _BLOCK = 512  # random points drawn per call of the generator (and per batched k-d tree query)
@@ -52,7 +52,7 @@ class _NearestNode:
     def block(self, points: np.ndarray, accepted: int) -> tuple[np.ndarray, np.ndarray]:
         """Squared distances and indices of the nodes nearest to `points` among the
         first `accepted`."""
-        if accepted - self.size > max(256, self.size // 4):
+        if accepted - self.size > 64 + self.size // 16:
             self.tree, self.size = cKDTree(self.nodes[:accepted]), accepted
         best_sq, best = np.full(len(points), np.inf), np.zeros(len(points), dtype=int)
         if self.tree is not None:
@@ -129,10 +129,12 @@ class TipValidity:
             return "out_of_view"
         if np.any(tip < self.bounds[0]) or np.any(tip > self.bounds[1]):
             return "out_of_bounds"
+        if isinstance(self.engine, EmbreeRayEngine):  # Embree's own frame: no float64 re-intersection
+            first = self.engine.first_faces_local(self.engine.to_local(camera[None]), (v * 1e3)[None],
+                                                  np.array([1.0 - self.eps / dist]))
+            return "hidden" if first[0] >= 0 else None
         hits = self.engine.first_hits(camera, (v / dist)[None], dist - self.eps)
-        if hits.face[0] >= 0:
-            return "hidden"
-        return None
+        return "hidden" if hits.face[0] >= 0 else None
 
     def __call__(self, query: ConfigurationQuery) -> bool:
         return self.reason(query) is None

@@ -25,6 +25,26 @@ def boundary_edges(faces: np.ndarray) -> np.ndarray:
     return edges[counts[inverse.ravel()] == 1]
 
 
+def manifold_faces(faces: np.ndarray) -> np.ndarray:
+    """The faces without those that make an edge shared by more than two faces (scans
+    have a few): of the faces on such an edge, the first two (by index) stay."""
+    faces = np.asarray(faces, dtype=np.int64)
+    keep = np.ones(len(faces), dtype=bool)
+    while True:
+        idx = np.flatnonzero(keep)
+        edges = np.sort(np.concatenate([faces[idx][:, [0, 1]], faces[idx][:, [1, 2]], faces[idx][:, [2, 0]]]), axis=1)
+        owner = np.tile(idx, 3)
+        _, inverse, counts = np.unique(edges, axis=0, return_inverse=True, return_counts=True)
+        inverse = inverse.ravel()
+        crowded = np.flatnonzero(counts[inverse] > 2)
+        if len(crowded) == 0:
+            return faces[keep]
+        order = crowded[np.lexsort((owner[crowded], inverse[crowded]))]
+        first = np.r_[True, inverse[order][1:] != inverse[order][:-1]]
+        rank = np.arange(len(order)) - np.maximum.accumulate(np.where(first, np.arange(len(order)), 0))
+        keep[owner[order[rank >= 2]]] = False
+
+
 def fibonacci_directions(n: int) -> np.ndarray:
     """(n, 3) unit vectors spread evenly over the sphere."""
     i = np.arange(n) + 0.5
@@ -82,7 +102,9 @@ def build_tissue_wall(
 ) -> TriangleMesh:
     """A closed, outward-wound solid wall [m] behind an open airway surface.
 
-    mesh: the airway surface [m]; returned unchanged if it has no boundary edges.
+    mesh: the airway surface [m]; returned unchanged if it has no boundary edges. Faces
+        that make an edge non-manifold (shared by three or more) are left out of the
+        wall (`manifold_faces`), so that its layers can be stitched shut.
     lumen_point: (3,) a point inside the airway [m], e.g. the endoscope entry point.
     thickness: how far the second layer lies behind the surface, away from the air [m];
         less where another part of the surface lies closer than 2 x thickness behind.
@@ -97,8 +119,8 @@ def build_tissue_wall(
     lumen_point = np.asarray(lumen_point, dtype=np.float64).reshape(-1)
     if lumen_point.shape != (3,) or not np.isfinite(lumen_point).all():
         raise ParameterError(f"lumen point {lumen_point.tolist()} must be 3 finite numbers [m]")
-    faces = np.asarray(mesh.faces, dtype=np.int64)
-    if len(boundary_edges(faces)) == 0:
+    faces = manifold_faces(mesh.faces)
+    if len(boundary_edges(faces)) == 0 and len(faces) == len(mesh.faces):
         return mesh
     vertices = np.asarray(mesh.vertices, dtype=np.float64)
     tm = trimesh.Trimesh(vertices, faces, process=False)

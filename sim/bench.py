@@ -93,7 +93,7 @@ def _sampled(anatomy: str, instrument: str, configs: int, seed: int = 0):
 def bench_ray_stage(anatomy: str = "phantom-1", configs: int = 500, repeats: int = 3,
                     seed: int = 0) -> list[BenchResult]:
     """Throughput of the coverage ray stage (laser shots + camera occlusion rays,
-    1000 rays per configuration, 40 deg, 3 mm) next to raw Embree on the same rays:
+    1000 rays per configuration, the FP200ERT's 60 deg, 3 mm) next to raw Embree on the same rays:
     the two `scene.run` calls alone on pre-built float32 arrays."""
     from sim.coverage import CoverageParams
     from sim.ray_stage import cast_coverage

@@ -4,13 +4,15 @@ camera sees (paper section IV; the lab framework in facts.md).
 Two protocols share the flow and differ in how configurations are sampled and how the
 camera decides (both check the endoscope and the instrument against the tissue):
 
-- "paper": the lab framework's, which produced Table II. A plain RRT with the lab's
-  validity test (sim.lab_validity: its surface points inside the tissue volume), then
-  a laser pass (reached faces) and a camera pass over the reached faces only
+- "paper": the lab framework's, which produced Table II. The lab's validity test
+  (sim.validity: its surface points inside the tissue volume, guarded by the hulls),
+  then a laser pass (reached faces) and a camera pass over the reached faces only
   (sim.camera_pass); coverage = reached and seen by some configuration's camera.
-- "strict": this project's. The sampler of sim.sampler (MuJoCo collisions of every
-  scope and instrument geom with the tissue hulls, the camera's 3-50 mm range), and a
-  hit counts only when the camera of the configuration that lases it sees it.
+- "strict": this project's. No scope or instrument geom may touch a tissue hull, the
+  tip must be 3-50 mm from the camera, and a hit counts only when the camera of the
+  configuration that lases it sees it.
+
+Both sample with the same plain RRT (sim.rrt).
 
 Every run computes all three areas (laser-reached, paper, strict) from its own
 configurations; the protocol picks the sampler and the headline.
@@ -139,18 +141,11 @@ def protocol_description(description: SceneDescription, protocol: str) -> SceneD
 
 
 def _sample(built, params: CoverageParams, progress):
-    """Configurations by the protocol's sampler."""
-    if params.protocol == "paper":
-        from sim.lab_sampler import normalized_start, sample_lab
-        from sim.lab_validity import LabValidity
-
-        validity = LabValidity.for_scene(built)
-        box = built.configurator.box
-        return sample_lab(validity, box, normalized_start(box, built.start_configuration), params.configs,
-                          seed=params.seed, progress=progress)
+    """Configurations by the plain RRT with the protocol's validity test."""
     from sim.sampler import sample_configurations
 
-    return sample_configurations(built, params.configs, seed=params.seed, progress=progress)
+    return sample_configurations(built, params.configs, seed=params.seed, protocol=params.protocol,
+                                 progress=progress)
 
 
 def _camera_pass(built, reached: np.ndarray, cameras: np.ndarray, params: CoverageParams) -> np.ndarray:

@@ -23,5 +23,15 @@ def test_protocol_benchmark_reports_its_stages(phantom_scenes):
     from sim.bench import bench_protocol
 
     (result,) = bench_protocol("phantom-1", "traditional", configs=60, rays=50)
-    assert result.name == "coverage_full_protocol" and result.repeats == 1 and result.target_s == 30.0
+    assert result.name == "coverage_paper" and result.repeats == 1 and result.target_s == 15.0
     assert "sampling" in result.detail and "60 configurations x 50 rays" in result.detail
+    (strict,) = bench_protocol("phantom-1", "traditional", configs=60, rays=50, protocol="strict", target_s=None)
+    assert strict.name == "coverage_strict" and "--protocol strict" in strict.detail
+
+
+def test_table2_needs_the_shared_larynx_or_an_anatomy():
+    from sim.bench import table2_anatomy
+
+    assert table2_anatomy("some/scan") == "some/scan"
+    found = table2_anatomy("phantom-1")
+    assert found is None or found.endswith("larynx2_c2")

@@ -1,10 +1,11 @@
-"""The lab framework's plain RRT (facts.md), evaluated in batches.
+"""The plain RRT of the lab framework (facts.md), evaluated in batches; both protocols
+sample with it (their validity tests differ: sim.validity).
 
 The tree grows in the normalised box [0, 1]^6 over all six components (a fixed one,
 like the traditional fiber's tendon, is a dummy that still counts in distances and
 steps, as in the lab's code). Each iteration draws a uniform target, takes the tree
 node nearest to it (Euclidean), steps exactly `step` toward it (clipped to the box),
-and keeps the new node if `LabValidity` accepts it, until `n_configs` nodes.
+and keeps the new node if `Validity` accepts it, until `n_configs` nodes.
 
 One addition to the lab's algorithm: a node valid in every way but that its tip lies
 outside the tissue's bounds joins the tree as a transit node (at most `n_configs` of
@@ -24,17 +25,64 @@ conflicts to about one per block.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from models.errors import LarynxSimError, ParameterError, StartCollision
 from sim.configuration import ConfigurationBox, format_q
-from sim.lab_validity import LAB_REASONS, VALID, LabValidity
-from sim.sampler import SampledConfigurations, _NearestNode
+from sim.validity import REASONS, VALID, Validity
 
 _MIN_BLOCK, _MAX_BLOCK = 16, 2048
-_OUT_OF_BOUNDS = LAB_REASONS.index("out_of_bounds")
+_OUT_OF_BOUNDS = REASONS.index("out_of_bounds")
+
+
+class NearestNode:
+    """Exact nearest tree node of a block of targets: a k-d tree over most of the nodes,
+    rebuilt as the tree grows, and one matrix product over the newest."""
+
+    def __init__(self, nodes: np.ndarray, sq_norms: np.ndarray):
+        self.nodes, self.sq_norms = nodes, sq_norms
+        self.tree, self.size = None, 0
+
+    def block(self, points: np.ndarray, accepted: int) -> tuple[np.ndarray, np.ndarray]:
+        """Squared distances and indices of the nodes nearest to `points` among the
+        first `accepted`."""
+        if accepted - self.size > 64 + self.size // 16:
+            self.tree, self.size = cKDTree(self.nodes[:accepted]), accepted
+        best_sq, best = np.full(len(points), np.inf), np.zeros(len(points), dtype=int)
+        if self.tree is not None:
+            dist, best = self.tree.query(points)
+            best_sq = dist * dist
+        if accepted > self.size:
+            rest = slice(self.size, accepted)
+            sq = self.sq_norms[rest][None, :] - 2.0 * (points @ self.nodes[rest].T)
+            i = np.argmin(sq, axis=1)
+            sq = sq[np.arange(len(points)), i] + np.einsum("ij,ij->i", points, points)
+            nearer = sq < best_sq
+            best_sq, best = np.where(nearer, sq, best_sq), np.where(nearer, self.size + i, best)
+        return best_sq, best
+
+
+@dataclass(frozen=True)
+class SampledConfigurations:
+    """Accepted configurations in acceptance order (not the tree's root, the start): q (N, 6) SI,
+    tip_poses and camera_poses (N, 4, 4) world [m]; attempts: candidate configurations
+    tried (accepted + rejected); rejections: reason -> count."""
+
+    q: np.ndarray
+    tip_poses: np.ndarray
+    camera_poses: np.ndarray
+    attempts: int
+    rejections: dict[str, int]
+
+    @property
+    def acceptance_rate(self) -> float:
+        """Accepted / attempts."""
+        return len(self.q) / self.attempts if self.attempts else 0.0
+
 
 
 def normalized_start(box: ConfigurationBox, q: np.ndarray) -> np.ndarray:
@@ -46,7 +94,7 @@ def normalized_start(box: ConfigurationBox, q: np.ndarray) -> np.ndarray:
     return np.where(np.isfinite(u) & (u >= 0.0) & (u <= 1.0), u, 0.0)
 
 
-def sample_lab(validity: LabValidity, box: ConfigurationBox, start: np.ndarray, n_configs: int, seed: int,
+def sample_rrt(validity: Validity, box: ConfigurationBox, start: np.ndarray, n_configs: int, seed: int,
                step: float = 0.06, max_attempts: int | None = None,
                progress: Callable[[int], None] | None = None) -> SampledConfigurations:
     """Plain RRT from the normalised `start` (the root: it must not collide, and is not
@@ -63,7 +111,7 @@ def sample_lab(validity: LabValidity, box: ConfigurationBox, start: np.ndarray, 
     def denormalize(u: np.ndarray) -> np.ndarray:
         return lower + u * span
 
-    rejections = dict.fromkeys(LAB_REASONS + ("duplicate",), 0)
+    rejections = dict.fromkeys(REASONS + ("duplicate",), 0)
     # The tree: its root (the start), the samples and at most n_configs transit nodes.
     nodes = np.empty((2 * n_configs + 1, 6))
     sq_norms = np.empty(2 * n_configs + 1)
@@ -85,12 +133,12 @@ def sample_lab(validity: LabValidity, box: ConfigurationBox, start: np.ndarray, 
 
     u0 = np.clip(np.asarray(start, dtype=float), 0.0, 1.0)
     q0 = denormalize(u0)[None]
-    if validity.collides(q0, validity.poses(q0))[0]:
+    if validity.blocked(q0)[0]:
         raise StartCollision(f"the start configuration puts the robot into the tissue: q = {format_q(q0[0])}")
     nodes[0], sq_norms[0] = u0, u0 @ u0
     accepted, attempts = 0, 0  # configurations recorded (the root is not one), candidates tried
     rng = np.random.default_rng(seed)
-    nearest_node = _NearestNode(nodes, sq_norms)
+    nearest_node = NearestNode(nodes, sq_norms)
 
     def candidates(targets: np.ndarray, near: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         delta = targets - nodes[near]
@@ -135,7 +183,7 @@ def sample_lab(validity: LabValidity, box: ConfigurationBox, start: np.ndarray, 
         if stop < size:
             pending = np.concatenate([targets[stop:], pending])
         decided = reasons[:stop]
-        for code, name in enumerate(LAB_REASONS):
+        for code, name in enumerate(REASONS):
             rejections[name] += int(np.count_nonzero(decided == code))
         rejections["duplicate"] += int(np.count_nonzero((dist[:stop] == 0.0) & (decided == VALID)))
         kept = set(keep.tolist())

@@ -1,4 +1,4 @@
-"""The lab's plain RRT (sim.lab_sampler): the batched sampler is exactly the
+"""The plain RRT (sim.rrt): the batched sampler is exactly the
 sequential algorithm of facts.md."""
 
 import numpy as np
@@ -6,8 +6,8 @@ import pytest
 
 from models.errors import LarynxSimError, StartCollision
 from sim.configuration import ConfigurationBox
-from sim.lab_sampler import normalized_start, sample_lab
-from sim.lab_validity import LAB_REASONS, VALID, LabPoses
+from sim.rrt import normalized_start, sample_rrt
+from sim.validity import REASONS, VALID, LabPoses
 
 BOX = ConfigurationBox(lower=np.array([-40.0, -1.7, 0.0, 0.0, -6.3, -0.012]),
                        upper=np.array([40.0, 1.7, 0.02, 0.0, 6.3, 0.02]))  # tendon fixed, as for the traditional
@@ -25,7 +25,7 @@ class FakeValidity:
         tip[:, :3, 3] = q[:, :3]
         return LabPoses(tip=tip, camera=tip.copy(), exit=tip.copy())
 
-    def collides(self, q, poses):
+    def blocked(self, q):
         return np.zeros(len(q), dtype=bool)
 
     def reasons(self, q):
@@ -71,16 +71,16 @@ def sequential_rrt(validity, box, start, n, seed, step=0.06):
 def test_batched_rrt_is_the_sequential_rrt():
     validity = FakeValidity(BOX)
     start = normalized_start(BOX, np.array([0, -1.0, 0, 0, 0, -0.012]))  # the root out of bounds
-    got = sample_lab(validity, BOX, start, 300, seed=7)
+    got = sample_rrt(validity, BOX, start, 300, seed=7)
     want = sequential_rrt(validity, BOX, start, 300, seed=7)
     np.testing.assert_allclose(got.q, want, rtol=1e-12, atol=1e-15)
     assert got.attempts == got.q.shape[0] + sum(got.rejections.values())
-    assert set(got.rejections) == set(LAB_REASONS) | {"duplicate"}
+    assert set(got.rejections) == set(REASONS) | {"duplicate"}
 
 
 def test_steps_are_exactly_the_step_and_fixed_components_stay_fixed():
     validity = FakeValidity(BOX)
-    got = sample_lab(validity, BOX, normalized_start(BOX, np.zeros(6)), 200, seed=1)
+    got = sample_rrt(validity, BOX, normalized_start(BOX, np.zeros(6)), 200, seed=1)
     assert np.all(got.q[:, 3] == 0.0)
     u = (got.q - BOX.lower) / np.where(BOX.upper > BOX.lower, BOX.upper - BOX.lower, 1.0)
     # every node is 0.06 from some earlier node or the root, in the normalised box (the
@@ -91,8 +91,8 @@ def test_steps_are_exactly_the_step_and_fixed_components_stay_fixed():
 def test_same_seed_same_tree_other_seed_other_tree():
     validity = FakeValidity(BOX)
     start = normalized_start(BOX, np.zeros(6))
-    a, b = (sample_lab(validity, BOX, start, 100, seed=3) for _ in range(2))
-    c = sample_lab(validity, BOX, start, 100, seed=4)
+    a, b = (sample_rrt(validity, BOX, start, 100, seed=3) for _ in range(2))
+    c = sample_rrt(validity, BOX, start, 100, seed=4)
     assert np.array_equal(a.q, b.q) and not np.array_equal(a.q, c.q)
 
 
@@ -103,15 +103,15 @@ def test_start_outside_the_box_goes_to_the_lower_bound():
 
 def test_a_colliding_start_is_refused_and_a_hopeless_tree_gives_up():
     class Colliding(FakeValidity):
-        def collides(self, q, poses):
+        def blocked(self, q):
             return np.ones(len(q), dtype=bool)
 
     with pytest.raises(StartCollision, match="start configuration"):
-        sample_lab(Colliding(BOX), BOX, np.zeros(6), 10, seed=0)
+        sample_rrt(Colliding(BOX), BOX, np.zeros(6), 10, seed=0)
 
     class Nothing(FakeValidity):
         def reasons(self, q):
             return np.full(len(q), 2, dtype=np.int8), self.poses(q)
 
     with pytest.raises(LarynxSimError, match=r"gave up after 50 attempts .* 0 of 5 configurations accepted"):
-        sample_lab(Nothing(BOX), BOX, np.zeros(6), 5, seed=0, max_attempts=50)
+        sample_rrt(Nothing(BOX), BOX, np.zeros(6), 5, seed=0, max_attempts=50)

@@ -1,19 +1,24 @@
-"""The lab framework's validity test of a configuration (facts.md), vectorised.
+"""Whether a configuration is valid, vectorised: the protocols' tests (facts.md).
 
 In this order, the first failure naming the rejection:
 1. "out_of_view": the fiber tip, in the camera frame, has z <= far (50 mm) and lies
-   within fov / 2 (42.5 deg) of the camera axis (no near limit);
+   within fov / 2 (42.5 deg) of the camera axis; the strict protocol also asks for at
+   least `near` (3 mm) between camera and tip, the lab's test for none;
 2. "hidden": the segment from the camera to the tip crosses no face of the tissue
    surface before the tip;
-3. "collision": none of the lab's surface points is inside the tissue volume: 10
-   points around each ring of the endoscope (radius 2.69 mm, rings at most 0.7 mm apart
-   along its backbone from the base to the tip face), 10 around each ring of the
-   instrument (its outer radius, at most 0.3 mm apart, from the channel exit to the
-   tip), and the tip itself; and (`guard`, this project's addition) no scope or
-   instrument geom of the MuJoCo scene sinks deeper than HULL_TOLERANCE into the
-   tissue hulls: between the lab's points 3-5 % of its valid configurations do, by up
-   to 0.4 mm;
+3. "collision": paper: none of the lab's surface points is inside the tissue volume:
+   10 points around each ring of the endoscope (radius 2.69 mm, rings at most 0.7 mm
+   apart along its backbone from the base to the tip face), 10 around each ring of
+   the instrument (its outer radius, at most 0.3 mm apart, from the channel exit to
+   the tip), and the tip itself; and, this project's addition, no scope or instrument
+   geom of the MuJoCo scene sinks deeper than HULL_TOLERANCE into the tissue hulls
+   (between the lab's points 3-5 % of its valid configurations do, by up to 0.4 mm).
+   Strict: no scope or instrument geom touches a tissue hull at all;
 4. "out_of_bounds": the tip lies inside the tissue surface's axis-aligned bounds.
+The order only decides which reason a rejection is counted under: a configuration is
+valid when it passes all four. Poses come from the analytic kinematics
+(models.endoscope_kinematics, models.instrument_kinematics), which the MuJoCo scene
+follows within 0.05 mm.
 """
 
 from __future__ import annotations
@@ -29,8 +34,8 @@ from models.tissue_volume import TissueVolume
 from sim.configuration import HULL_TOLERANCE
 from sim.rays import EmbreeRayEngine
 
-LAB_REASONS = ("out_of_view", "hidden", "collision", "out_of_bounds")
-VALID = -1  # reason code of a valid configuration; else the index into LAB_REASONS
+REASONS = ("out_of_view", "hidden", "collision", "out_of_bounds")
+VALID = -1  # reason code of a valid configuration; else the index into REASONS
 
 
 @dataclass(frozen=True)
@@ -64,26 +69,33 @@ class LabPoses:
     exit: np.ndarray
 
 
-class LabValidity:
+class Validity:
     """The lab's test on one scene: endoscope and instrument kinematics, the tissue
     volume, and a ray engine on the tissue surface (occlusion, bounds)."""
 
     def __init__(self, endoscope: EndoscopeKinematics, instrument: InstrumentChain, instrument_radius: float,
-                 volume: TissueVolume, surface: EmbreeRayEngine, points: LabSurfacePoints = LabSurfacePoints(),
-                 eps: float = 1e-6, guard: Callable[[np.ndarray], np.ndarray] | None = None):
+                 volume: TissueVolume | None, surface: EmbreeRayEngine,
+                 points: LabSurfacePoints | None = LabSurfacePoints(), eps: float = 1e-6,
+                 guard: Callable[[np.ndarray], np.ndarray] | None = None, near: float = 0.0):
+        """volume and points: the lab's point test (None: none); guard(q) -> (N,) bool:
+        which configurations collide otherwise (the MuJoCo hulls); near [m]: the
+        camera's near limit."""
+        if (volume is None) != (points is None):
+            raise ValueError("give both the tissue volume and the surface points, or neither")
         self.endoscope, self.instrument, self.volume, self.surface = endoscope, instrument, volume, surface
-        self.points, self.eps, self.guard = points, float(eps), guard
+        self.points, self.eps, self.guard, self.near = points, float(eps), guard, float(near)
         design = endoscope.design
         self.cos_half_fov = float(np.cos(0.5 * design.camera_fov))
         self.far = float(design.camera_far)
         self.bounds = np.asarray(surface.mesh.bounds, dtype=float)
-        self._scope_ring = ring(design.radius, points.points_per_ring)
-        self._instrument_ring = ring(instrument_radius, points.points_per_ring)
+        count = points.points_per_ring if points is not None else 1
+        self._scope_ring = ring(design.radius, count)
+        self._instrument_ring = ring(instrument_radius, count)
 
     @classmethod
-    def for_scene(cls, built, points: LabSurfacePoints = LabSurfacePoints()) -> "LabValidity":
-        """The lab's test on a `BuiltScene`: its placement, instrument and designs, the
-        tissue volume of its wall (cached) and its tissue surface."""
+    def for_scene(cls, built, protocol: str = "paper", points: LabSurfacePoints = LabSurfacePoints()) -> "Validity":
+        """The protocol's test on a `BuiltScene`: its placement, instrument and designs,
+        its tissue surface, and for "paper" the tissue volume of its wall (cached)."""
         from models.endoscope_kinematics import base_pose
         from sim.scene_builder import tissue_volume
 
@@ -95,12 +107,15 @@ class LabValidity:
         instrument = InstrumentChain(d.design, steerable=steerable)
         radius = d.design.sheath.outer_radius if steerable else d.design.traditional.diameter / 2.0
         data = built.new_data()
+        tolerance = HULL_TOLERANCE if protocol == "paper" else 0.0
 
-        def sinks(q: np.ndarray) -> np.ndarray:
-            return built.configurator.penetrations(data, q) > HULL_TOLERANCE
+        def touches(q: np.ndarray) -> np.ndarray:
+            return built.configurator.penetrations(data, q) > tolerance
 
-        return cls(endoscope, instrument, radius, tissue_volume(anatomy), EmbreeRayEngine(anatomy.tissue), points,
-                   guard=sinks)
+        surface = EmbreeRayEngine(anatomy.tissue)
+        if protocol == "paper":
+            return cls(endoscope, instrument, radius, tissue_volume(anatomy), surface, points, guard=touches)
+        return cls(endoscope, instrument, radius, None, surface, None, guard=touches, near=d.endoscope.camera_near)
 
     def poses(self, q: np.ndarray) -> LabPoses:
         """Tip, camera and channel-exit poses of configurations q (N, 6) SI."""
@@ -138,12 +153,22 @@ class LabValidity:
             hit[todo[np.unique(owner[inside])]] = True
         return hit
 
+    def blocked(self, q: np.ndarray) -> np.ndarray:
+        """(N,) bool: configurations q (N, 6) fail the collision test (step 3)."""
+        q = np.atleast_2d(q)
+        hit = np.zeros(len(q), dtype=bool)
+        if self.volume is not None:
+            hit |= self.collides(q, self.poses(q))
+        if self.guard is not None:
+            hit[~hit] = self.guard(q[~hit])
+        return hit
+
     @staticmethod
     def radius_of(offsets: np.ndarray) -> float:
         return float(np.sqrt((offsets ** 2).sum(axis=1)).max())
 
     def reasons(self, q: np.ndarray) -> tuple[np.ndarray, LabPoses]:
-        """Reason codes (N,) (VALID or an index into LAB_REASONS) and the poses."""
+        """Reason codes (N,) (VALID or an index into REASONS) and the poses."""
         q = np.atleast_2d(q)
         poses = self.poses(q)
         reason = np.full(len(q), VALID, dtype=np.int8)
@@ -151,7 +176,7 @@ class LabValidity:
         v = poses.tip[:, :3, 3] - camera
         dist = np.sqrt(np.einsum("ij,ij->i", v, v))
         along = np.einsum("ij,ij->i", v, view)
-        in_view = (along <= self.far) & (along >= self.cos_half_fov * dist) & (dist > 0.0)
+        in_view = (along <= self.far) & (along >= self.cos_half_fov * dist) & (dist > 0.0) & (dist >= self.near)
         reason[~in_view] = 0
         todo = np.flatnonzero(in_view)
         if len(todo):
@@ -162,7 +187,7 @@ class LabValidity:
             hidden = first >= 0
             reason[todo[hidden]] = 1
             todo = todo[~hidden]
-        if len(todo):
+        if len(todo) and self.volume is not None:
             hit = self.collides(q[todo], LabPoses(poses.tip[todo], poses.camera[todo], poses.exit[todo]))
             reason[todo[hit]] = 2
             todo = todo[~hit]

@@ -13,6 +13,7 @@ import math
 import numpy as np
 
 from larynx_sim.analysis.tables import format_table
+from larynx_sim.models.instrument_choice import instrument_order, parse_instrument
 
 MEASURES = ("laser", "paper", "strict")
 RUN_COLUMNS = ["anatomy", "fiber", "protocol", "configs", "rays_per_config", "seed", "area_cm2", "laser_cm2",
@@ -31,7 +32,7 @@ def run_record(run, areas: dict[str, dict], checkpoints: dict[int, dict[str, dic
     record = {
         "anatomy": run.anatomy_name,
         "anatomy_source": job.description.anatomy,
-        "fiber": job.description.instrument,
+        "fiber": parse_instrument(job.description.instrument).name,
         "protocol": protocol,
         "configs": job.params.configs,
         "rays_per_config": job.params.rays,
@@ -86,19 +87,21 @@ def summary_csv_rows(summary: list[dict]) -> list[dict]:
 
 
 def coverage_table(summary: list[dict]) -> str:
-    """Rows: anatomy (then its regions); columns: traditional and steerable cm2 under the
-    protocol (mean +- std over seeds where there are several), the laser-reached and
-    the other protocol's areas, the scored area, the steerable/traditional ratio."""
+    """Rows: anatomy (then its regions); columns: each fiber's cm2 under the protocol
+    (traditional, angled by angle, steerable; mean +- std over seeds where there are
+    several), the laser-reached and the other protocol's areas, the scored area, the
+    steerable/traditional ratio (where both ran)."""
     cells: dict[tuple[str, str | None], dict[str, dict]] = {}
     for row in summary:
         cells.setdefault((row["anatomy"], row["region"]), {})[row["fiber"]] = row
-    fibers = [f for f in ("traditional", "steerable") if any(f in c for c in cells.values())]
+    fibers = sorted({f for c in cells.values() for f in c}, key=instrument_order)
     protocol = summary[0]["protocol"] if summary else "paper"
     other = "strict" if protocol == "paper" else "paper"
     several = any(len(row["seeds"]) > 1 for row in summary)
     headers = (["anatomy / region"] + [f"{f}_cm2" for f in fibers] + [f"{f}_laser_cm2" for f in fibers]
                + [f"{f}_{other}_cm2" for f in fibers] + ["scored_cm2"])
-    if len(fibers) == 2:
+    ratio = {"traditional", "steerable"} <= set(fibers)
+    if ratio:
         headers.append("steerable/traditional")
     lines = []
     for (anatomy, region), runs in cells.items():
@@ -114,7 +117,7 @@ def coverage_table(summary: list[dict]) -> str:
                 else:
                     row.append(f"{r[f'{key}_cm2_mean']:.2f}")
         row.append(f"{next(iter(runs.values()))['scored_area_cm2']:.2f}")
-        if len(fibers) == 2:
+        if ratio:
             trad, steer = runs.get("traditional"), runs.get("steerable")
             ok = trad is not None and steer is not None and trad["area_cm2_mean"] > 0
             row.append(f"{steer['area_cm2_mean'] / trad['area_cm2_mean']:.2f}x" if ok else "-")

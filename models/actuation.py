@@ -14,6 +14,13 @@ bobbin a few millimetres across on a micro-motor shaft) and each motor's no-load
 output speed (2.0 turns/s = 120 rpm, typical of a high-reduction 6 V micro gearmotor).
 The no-load speed is the upper bound of the joint rates.
 
+The bending motor's pull (`tendon_force_limit`, the tendon servo's force limit in the
+scene, models.sheath_spec): stall torque / bobbin radius. Assumption for the stall
+torque: a Pololu 100:1 Micro Metal Gearmotor LP 6V, whose 130 rpm no-load speed is the
+one closest to the 120 rpm above; its datasheet gives an extrapolated stall torque of
+7.4 kg mm = 0.0726 N m, so 36.3 N on the 2 mm bobbin: about 8x the 4.6 N that closes
+every notch of the paper's design in free space.
+
 Joints here are the unit's own: tendon displacement dl [m] (pulled from rest), carriage
 advance [m] from its proximal stop, sheath roll [rad]. Positive motor turns pull the
 tendon, advance the carriage and roll the sheath positively (the spur pair reverses
@@ -36,6 +43,7 @@ TRAVEL = 17.0e-3  # [m] carriage travel, paper III-B
 GEAR_RATIO = 7.0 / 4.0  # motor turns per collet turn (7 : 4), paper III-B
 BOBBIN_RADIUS = 2.0e-3  # [m] assumption: not given in the paper
 NO_LOAD_SPEED = 2.0  # [turns/s] assumption: not given in the paper
+BENDING_STALL_TORQUE = 7.4e-3 * 9.80665  # [N m] assumption: 7.4 kg mm (module docstring)
 
 # Relative slack on the limits, so that a limit printed and parsed back is accepted.
 _TOLERANCE = 1e-9
@@ -91,7 +99,8 @@ def _within(name: str, value: float, upper: float, unit: str, factor: float, why
 _SHOWN = {"lead": ("mm per turn", 1e3, (0.1e-3, 20e-3)), "travel": ("mm", 1e3, (1e-3, 1.0)),
           "gear_ratio": ("motor turns per collet turn", 1.0, (0.01, 1000.0)),
           "bobbin_radius": ("mm", 1e3, (0.1e-3, 50e-3)), "translation_speed": ("turns/s", 1.0, (0.01, 1000.0)),
-          "rotation_speed": ("turns/s", 1.0, (0.01, 1000.0)), "bending_speed": ("turns/s", 1.0, (0.01, 1000.0))}
+          "rotation_speed": ("turns/s", 1.0, (0.01, 1000.0)), "bending_speed": ("turns/s", 1.0, (0.01, 1000.0)),
+          "bending_stall_torque": ("N m", 1.0, (1e-4, 10.0))}
 
 
 @dataclass(frozen=True)
@@ -104,6 +113,7 @@ class ActuationUnit:
     bobbin_radius: tendon bobbin radius [m] (assumption, 2.0 mm).
     translation_speed, rotation_speed, bending_speed: no-load motor speeds [turns/s]
         (assumption, 2.0 each).
+    bending_stall_torque: stall torque of the bending motor [N m] (assumption, 0.0726).
     sheath: the design whose full closure bounds the tendon.
     """
 
@@ -114,6 +124,7 @@ class ActuationUnit:
     translation_speed: float = NO_LOAD_SPEED
     rotation_speed: float = NO_LOAD_SPEED
     bending_speed: float = NO_LOAD_SPEED
+    bending_stall_torque: float = BENDING_STALL_TORQUE
     sheath: SheathDesign = field(default_factory=SheathDesign)
 
     def __post_init__(self) -> None:
@@ -155,6 +166,11 @@ class ActuationUnit:
         rotation = _finite("rotation motor turns", rotation)
         return self.check_joints(tendon=bending * self._tendon_per_turn, advance=translation * self.lead,
                                  roll=rotation / self.gear_ratio * 2.0 * math.pi)
+
+    @property
+    def tendon_force_limit(self) -> float:
+        """Largest tendon tension the bending motor can pull [N]: stall torque / bobbin radius."""
+        return self.bending_stall_torque / self.bobbin_radius
 
     @property
     def _tendon_per_turn(self) -> float:

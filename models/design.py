@@ -17,6 +17,7 @@ import tomli_w
 
 from larynx_sim.models.errors import ParameterError
 from larynx_sim.models.input_files import parse_toml, read_text
+from larynx_sim.models.instrument_choice import parse_instrument
 from larynx_sim.models.section import notch_section
 from larynx_sim.models.units import M_PER_MM
 
@@ -273,12 +274,35 @@ class TraditionalFiberDesign(_TomlMixin):
 
 
 @dataclass(frozen=True)
+class AngledFiberDesign(_TomlMixin):
+    """Angled-tip (side-firing) clinical fibers, `--fiber angled:DEG`: the traditional
+    fiber's body with the beam leaving DEG off its axis (the angle is the instrument's).
+
+    beam_divergence: full cone angle of their beam [rad], or None for the traditional
+        fiber's (the lab's angled-tip study used the same clinical fiber family; no
+        measured divergence of an angled tip is at hand, so this is our assumption).
+    """
+
+    SECTION = "angled_fiber"
+    KEYS = {"beam_divergence": _Key("beam_divergence_deg", "deg")}
+    OPTIONAL = ("beam_divergence",)
+
+    beam_divergence: float | None = None
+
+    def __post_init__(self) -> None:
+        self._validate_numbers()
+        if self.beam_divergence is not None and not 0.0 < self.beam_divergence < math.pi:
+            raise _fail(self.SECTION, self.KEYS["beam_divergence"], self.beam_divergence, "must be in (0, 180) deg")
+
+
+@dataclass(frozen=True)
 class Design:
     """A sheath with its fiber; the fiber must fit in the sheath's lumen."""
 
     sheath: SheathDesign = field(default_factory=SheathDesign)
     fiber: FiberDesign = field(default_factory=FiberDesign)
     traditional: TraditionalFiberDesign = field(default_factory=TraditionalFiberDesign)
+    angled: AngledFiberDesign = field(default_factory=AngledFiberDesign)
 
     def __post_init__(self) -> None:
         if not self.fiber.cladding_diameter < self.sheath.inner_diameter:
@@ -294,16 +318,24 @@ class Design:
 
     def beam_cone(self, instrument: str) -> float:
         """Full cone angle [rad] of the beam of `instrument` ("steerable": the sheath's
-        fiber; "traditional": the clinical bare fiber)."""
-        return self.fiber.beam_cone if instrument == "steerable" else self.traditional.beam_divergence
+        fiber; "traditional": the clinical bare fiber; "angled:DEG": [angled_fiber]'s,
+        else the clinical bare fiber's)."""
+        chosen = parse_instrument(instrument)
+        if chosen.body == "steerable":
+            return self.fiber.beam_cone
+        if chosen.is_angled and self.angled.beam_divergence is not None:
+            return self.angled.beam_divergence
+        return self.traditional.beam_divergence
 
     def to_toml_tables(self) -> dict[str, dict[str, Any]]:
-        """The design as TOML tables in file units."""
-        return {name: getattr(self, attr).to_toml_table() for name, attr in _TABLES.items()}
+        """The design as TOML tables in file units; an empty [angled_fiber] is left out
+        (designs without one keep their earlier digests)."""
+        tables = {name: getattr(self, attr).to_toml_table() for name, attr in _TABLES.items()}
+        return {name: table for name, table in tables.items() if table or name != "angled_fiber"}
 
 
 # TOML table -> Design attribute.
-_TABLES = {"sheath": "sheath", "fiber": "fiber", "traditional_fiber": "traditional"}
+_TABLES = {"sheath": "sheath", "fiber": "fiber", "traditional_fiber": "traditional", "angled_fiber": "angled"}
 
 # The lab framework's model of the prototype (facts.md): cut depth 0.935 mm and no end
 # cap, so the sheath is n (h + u) = 15 mm long. The paper protocol's default design.

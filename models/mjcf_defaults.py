@@ -1,4 +1,27 @@
-"""Default classes and collision bits shared by every MjSpec builder (menagerie style)."""
+"""Default classes and collision bits shared by every MjSpec builder (menagerie style).
+
+Instrument-tissue contacts (`set_instrument_contacts`, `instrument_contact_margin`): the
+sheath's links weigh milligrams and MuJoCo scales a contact's stiffness by the
+effective mass it sees, so the default contact (solref 20 ms, solimp 0.9-0.95) is a
+spring of about 100 N/m at the tip, and the tendon pushed the tip 2 mm into the hulls. The
+instrument's collision geoms therefore carry their own parameters, which win over the
+tissue's through a higher geom priority (the endoscope-tissue contacts keep MuJoCo's):
+- solref (2 dt, 1): the time constant is the smallest MuJoCo allows (two timesteps),
+  critically damped; it follows the timestep the scene is built for.
+- solimp (0.99, 0.999, 0.2 mm): impedance near 1 over the first 0.2 mm, so little of
+  the push leaks through the soft constraint (leak ~ (1 - d) / d of the push).
+- margin 0.5 mm, physics only: the contact is in the solver before the geoms touch, so
+  a link arriving fast (the tip moves up to ~0.9 mm in one step when the tendon is at
+  its force limit) is stopped before it goes in, and a link resting on the wall never
+  loses its contact for a step (it would spring in by its elastic preload). It is
+  applied by sim.controller to its physics copy of the model, not here: the kinematic
+  collision checks of the coverage protocols count every contact MuJoCo reports.
+Measured over 2,000 random targets x 20 steps (sim.bench.physics_contact_sweep), with the
+sheath's in-scene tuning (models.sheath_spec): a 0.2 mm margin left 0.25 mm of overlap,
+0.3 mm left 0.22 mm, 0.5 mm left none on phantom-1, larynx3_c1 and larynx2_c2; a link
+leaning on the wall then rests a median 0.48 mm off its hull. MuJoCo's speculative
+contacts would allow a 0.3 mm margin (0.09 mm deepest) at three times the step time.
+"""
 
 from dataclasses import dataclass
 
@@ -49,6 +72,34 @@ def add_default_classes(spec: mujoco.MjSpec) -> DefaultClasses:
     collision.geom.group = COLLISION_GROUP
     collision.geom.rgba = [0.2, 0.6, 0.9, 0.4]
     return DefaultClasses(visual=visual, collision=collision)
+
+
+# Instrument-tissue contact parameters (module docstring).
+CONTACT_TIMECONST_STEPS = 2.0  # solref time constant in timesteps: MuJoCo's smallest safe value
+CONTACT_SOLIMP = (0.99, 0.999, 0.2e-3, 0.5, 2.0)  # dmin, dmax, width [m], midpoint, power
+CONTACT_MARGIN = 0.5e-3  # [m]
+INSTRUMENT_CONTACT_PRIORITY = 1  # above the tissue's 0: the instrument's solref/solimp/friction apply
+
+
+def contact_solref(timestep: float) -> list[float]:
+    """solref (time constant [s], damping ratio) of instrument contacts at `timestep` [s]."""
+    return [CONTACT_TIMECONST_STEPS * timestep, 1.0]
+
+
+def set_instrument_contacts(collision: mujoco.MjsDefault, timestep: float) -> None:
+    """Give an instrument's `collision` class its contact parameters for `timestep` [s]."""
+    collision.geom.priority = INSTRUMENT_CONTACT_PRIORITY
+    collision.geom.solref = contact_solref(timestep)
+    collision.geom.solimp = list(CONTACT_SOLIMP)
+
+
+def instrument_contact_margin(model: mujoco.MjModel, prefix: str = "instrument/") -> mujoco.MjModel:
+    """`model`, changed in place: CONTACT_MARGIN [m] on every colliding geom whose name
+    starts with `prefix` (the physics copy of a scene, see the module docstring)."""
+    for i in range(model.ngeom):
+        if model.geom_contype[i] and (mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, i) or "").startswith(prefix):
+            model.geom_margin[i] = CONTACT_MARGIN
+    return model
 
 
 # Longest collision cylinder along an instrument [m]: the part inside the working

@@ -13,15 +13,16 @@ from collections.abc import Sequence
 import mujoco
 import numpy as np
 
+from larynx_sim.models.actuation import ActuationUnit
 from larynx_sim.models.anatomy import Anatomy, TriangleMesh
 from larynx_sim.models.design import Design
 from larynx_sim.models.endoscope_kinematics import base_pose
 from larynx_sim.models.endoscope_spec import EndoscopeDesign, build_endoscope_spec
-from larynx_sim.models.errors import ParameterError
+from larynx_sim.models.instrument_choice import instrument_body
 from larynx_sim.models.instrument_mount import InstrumentMount
 from larynx_sim.models.kinematics import SheathKinematics
 from larynx_sim.models.mjcf_defaults import new_spec
-from larynx_sim.models.sheath_spec import SheathModelOptions, build_sheath_spec
+from larynx_sim.models.sheath_spec import IN_SCENE_HINGE_STEPS, SheathModelOptions, build_sheath_spec
 from larynx_sim.models.tissue_spec import build_tissue_spec
 from larynx_sim.models.traditional_fiber_spec import build_traditional_fiber_spec
 
@@ -46,17 +47,21 @@ def pose_to_pos_quat(pose: np.ndarray) -> tuple[list[float], list[float]]:
 
 
 def build_instrument_spec(instrument: str, design: Design) -> mujoco.MjSpec:
-    """The instrument on its carriage, root body at the channel exit."""
+    """The instrument on its carriage, root body at the channel exit; an angled fiber
+    ("angled:30") is the traditional fiber's body (its beam offset is the laser's)."""
     mount = InstrumentMount.for_length(instrument_length(design), TIMESTEP)
-    if instrument == "steerable":
+    body = instrument_body(instrument)
+    if body == "steerable":
+        # Physics in the tissue: hinges at IN_SCENE_HINGE_STEPS and the tendon at the motor's pull
+        # (models.sheath_spec docstring).
+        unit = ActuationUnit(sheath=design.sheath)
         spec = build_sheath_spec(design, SheathModelOptions(timestep=TIMESTEP, base_length=INSTRUMENT_BASE_LENGTH,
-                                                            mount=mount))
+                                                            mount=mount, hinge_steps=IN_SCENE_HINGE_STEPS,
+                                                            tendon_force_limit=unit.tendon_force_limit))
         spec.delete(spec.key("home"))  # the scene has its own keyframe
         return spec
-    if instrument == "traditional":
-        return build_traditional_fiber_spec(instrument_length(design), mount, base_length=INSTRUMENT_BASE_LENGTH,
-                                            diameter=design.traditional.diameter)
-    raise ParameterError(f"--fiber {instrument!r} is not allowed: must be one of {', '.join(INSTRUMENTS)}")
+    return build_traditional_fiber_spec(instrument_length(design), mount, base_length=INSTRUMENT_BASE_LENGTH,
+                                        diameter=design.traditional.diameter)
 
 
 def build_scene(anatomy: Anatomy, hulls: Sequence[TriangleMesh], instrument: str, design: Design = Design(),
@@ -69,7 +74,7 @@ def build_scene(anatomy: Anatomy, hulls: Sequence[TriangleMesh], instrument: str
     turned by 90 deg. The +-100 deg roll range is counted from that zero. No keyframe
     yet: `sim.scene_builder` adds `start` once the joint layout is known.
     """
-    spec = new_spec(f"{anatomy.name}_{instrument}", TIMESTEP)
+    spec = new_spec(f"{anatomy.name}_{instrument.replace(':', '')}", TIMESTEP)
     spec.visual.map.znear = 0.001
     spec.visual.global_.offwidth = 1280
     spec.visual.global_.offheight = 960

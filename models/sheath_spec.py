@@ -10,10 +10,28 @@ the notch closure +-theta_max, stiffness E I / h from the notch spine, pre-curva
 through the springs' reference angles.
 
 Quasi-static tuning: the sheath weighs milligrams, so its real inertia is
-negligible. Each joint gets armature k dt^2 and damping 2 k dt (k its stiffness), and
-the tendon gets armature kp dt^2 and servo damping 2 kp dt. With the implicit
-integrator every mode then settles by a factor ~0.58 per step, whatever the design,
-so static equilibrium takes tens of steps.
+negligible. Each joint gets armature k (n dt)^2 and damping 2 k n dt (k its stiffness,
+n = `SheathModelOptions.hinge_steps`), and the tendon gets armature kp dt^2 and servo
+damping 2 kp dt. With the implicit integrator and n = 1 every mode settles by a factor
+~0.58 per step, whatever the design, so static equilibrium takes tens of steps (the
+standalone sheath of sim.sheath_sim). The statics do not depend on n.
+
+In a scene (models.scene) the sheath touches tissue and is driven by sim.controller
+at the motors' rates, so two options change:
+- `hinge_steps` n = 10 (`IN_SCENE_HINGE_STEPS`): the hinges get 100x the armature,
+  so a contact sees a link of 24 g at the tip instead of 0.4 g (body_invweight0). MuJoCo
+  scales a contact's stiffness by that mass, and a preloaded link that loses its
+  contact for one step moves 1 / (n^2 + 2 n) of the way to its free equilibrium in
+  that step: a third at n = 1 (1 mm and more into the hulls), 1/120 at n = 10. The
+  notches follow the controller's setpoint with a 10 ms time constant, well inside
+  its 68 ms ramp to full closure; the statics and the standalone settle are unchanged.
+- `tendon_force_limit`: the servo's force is clipped to what the bending motor can
+  pull (models.actuation.ActuationUnit.tendon_force_limit, 36.3 N), so a tip pressed
+  on the wall is pushed with a bounded force instead of kp times a growing error.
+The servo's damping is in the actuator (kv), so the clip bounds the tendon's whole
+tension; sim.controller adds the setpoint's speed times kv / kp to ctrl, so a tendon
+moving at the commanded speed needs no extra force (without it, moving at the motor's
+25 mm/s would take 500 N of damping and the clipped servo would crawl).
 """
 
 from __future__ import annotations
@@ -25,13 +43,15 @@ import mujoco
 import numpy as np
 
 from larynx_sim.models.design import Design
+from larynx_sim.models.errors import ParameterError
 from larynx_sim.models.instrument_mount import InstrumentMount, add_carriage_actuators, add_carriage_joints
 from larynx_sim.models.kinematics import SheathKinematics
-from larynx_sim.models.mjcf_defaults import add_default_classes, new_spec, split_span
+from larynx_sim.models.mjcf_defaults import add_default_classes, new_spec, set_instrument_contacts, split_span
 
 # Servo stiffness on tendon length [N/m]. Tendon tension is a few newtons, so the
 # servo's static error (tension / kp) stays below a micrometre.
 TENDON_SERVO_STIFFNESS = 1e7
+IN_SCENE_HINGE_STEPS = 10.0  # hinge time constant in steps for the sheath in a scene (module docstring)
 
 _SITE_RADIUS = 0.04e-3
 
@@ -43,12 +63,16 @@ FIBER_RGBA = [0.95, 0.55, 0.1, 1.0]
 @dataclass(frozen=True)
 class SheathModelOptions:
     """Build options that are not design: timestep [s] the damping is tuned for,
-    length of straight tube proximal to the first notch [m], and the carriage that
-    advances and rolls the sheath in the channel (None: base welded in place)."""
+    length of straight tube proximal to the first notch [m], the carriage that
+    advances and rolls the sheath in the channel (None: base welded in place), the
+    hinges' time constant in steps (1: quasi-static, see the module docstring) and the
+    tendon servo's force limit [N] (None: unlimited)."""
 
     timestep: float = 1e-3
     base_length: float = 5e-3
     mount: InstrumentMount | None = None
+    hinge_steps: float = 1.0
+    tendon_force_limit: float | None = None
 
 
 def in_channel_name(index: int) -> str:
@@ -106,9 +130,11 @@ def build_sheath_spec(design: Design, options: SheathModelOptions = SheathModelO
     h, u, n, dt = s.notch_height, s.notch_spacing, s.n_notches, options.timestep
     ri, fiber_r = s.inner_radius, design.fiber.cladding_diameter / 2.0
     k = joint_stiffness(design)
+    tau = options.hinge_steps * dt  # [s] hinge time constant
 
     spec = new_spec("notched_sheath", dt)
     classes = add_default_classes(spec)
+    set_instrument_contacts(classes.collision, dt)
     spec.default.site.size = [_SITE_RADIUS, 0.0, 0.0]  # MuJoCo's 5 mm default would hide the sheath
     spec.default.site.group = 4
 
@@ -135,7 +161,7 @@ def build_sheath_spec(design: Design, options: SheathModelOptions = SheathModelO
             pos=[-kin.neutral_axis, 0.0, 0.0], limited=mujoco.mjtLimited.mjLIMITED_TRUE,
             range=[-kin.notch_closure_angle, kin.notch_closure_angle],
             stiffness=[k, 0.0, 0.0], springref=kin.rest_notch_angle,
-            damping=[2.0 * k * dt, 0.0, 0.0], armature=k * dt * dt, solref_limit=[2.0 * dt, 1.0],
+            damping=[2.0 * k * tau, 0.0, 0.0], armature=k * tau * tau, solref_limit=[2.0 * dt, 1.0],
         )
         body.add_site(name=f"{name}_tendon_out", pos=[ri, 0.0, h / 2.0])
         end_uncut = h / 2.0 + u
@@ -158,7 +184,6 @@ def build_sheath_spec(design: Design, options: SheathModelOptions = SheathModelO
         parent, z_parent_edge = body, end_uncut
 
     tendon = spec.add_tendon(name="tendon", armature=TENDON_SERVO_STIFFNESS * dt * dt,
-                             damping=[2.0 * TENDON_SERVO_STIFFNESS * dt, 0.0, 0.0],
                              width=0.05e-3, rgba=[0.1, 0.1, 0.1, 1.0])
     tendon.wrap_site("tendon_base")
     for i in range(n):
@@ -168,7 +193,7 @@ def build_sheath_spec(design: Design, options: SheathModelOptions = SheathModelO
 
     carriage = 0 if options.mount is None else 2
     rest_length = _rest_tendon_length(spec, kin.rest_notch_angle, carriage)
-    _add_tendon_servo(spec, rest_length, kin.tendon_full_closure)
+    _add_tendon_servo(spec, rest_length, kin.tendon_full_closure, dt, options.tendon_force_limit)
     if options.mount is not None:
         add_carriage_actuators(spec, options.mount)
         # The working channel holds the notches still inside it straight: one joint
@@ -192,13 +217,16 @@ def _rest_tendon_length(spec: mujoco.MjSpec, rest_angle: float, first_notch_qpos
     return float(data.ten_length[0])
 
 
-def _add_tendon_servo(spec: mujoco.MjSpec, rest_length: float, full_closure: float) -> None:
-    """Position servo whose ctrl is the tendon displacement dl [m] from rest.
+def _add_tendon_servo(spec: mujoco.MjSpec, rest_length: float, full_closure: float, timestep: float,
+                      force_limit: float | None = None) -> None:
+    """Position servo whose ctrl is the tendon displacement dl [m] from rest, with
+    damping kv = 2 kp dt [N s/m] and, given `force_limit` [N], its force clipped to it.
 
-    Actuator length is -L (gear -1) and its force kp (ctrl - (L_rest - L)) acts in the
-    shortening direction, so at rest L = L_rest - ctrl. The force is not clipped to
-    pulling only: a clipped force would break the implicit damping that makes the
-    settle fast, and in free space the tendon is under tension at every equilibrium.
+    Actuator length is -L (gear -1) and its force kp (ctrl - x) - kv dx/dt, with x =
+    L_rest - L the displacement, acts in the shortening direction, so at rest x = ctrl. The force may push
+    as well as pull (symmetric limit): a servo that can only pull would lose its
+    implicit damping at every zero crossing, and in free space the tendon is under
+    tension at every equilibrium.
     """
     kp = TENDON_SERVO_STIFFNESS
     act = spec.add_actuator(name="tendon", trntype=mujoco.mjtTrn.mjTRN_TENDON, target="tendon")
@@ -208,7 +236,12 @@ def _add_tendon_servo(spec: mujoco.MjSpec, rest_length: float, full_closure: flo
     gain = np.zeros(len(act.gainprm))
     gain[0] = kp
     bias = np.zeros(len(act.biasprm))
-    bias[:2] = [-kp * rest_length, -kp]
+    bias[:3] = [-kp * rest_length, -kp, -2.0 * kp * timestep]
     act.gainprm, act.biasprm = gain, bias
     act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
     act.ctrlrange = [0.0, full_closure]
+    if force_limit is not None:
+        if not (np.isfinite(force_limit) and force_limit > 0.0):
+            raise ParameterError(f"tendon force limit {force_limit!r} N is not allowed: must be finite and > 0")
+        act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
+        act.forcerange = [-force_limit, force_limit]

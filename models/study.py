@@ -10,7 +10,7 @@ A study file is TOML with lengths in mm and angles in deg, as in a design file
     configs = 2000              # configurations per run (default 10000), as coverage --configs
     rays = 500                  # rays per configuration (default 1000), as coverage --rays
     seeds = [1, 2, 3]           # or an integer N: seeds 1..N (default 1: seed 1 alone)
-    fibers = ["steerable"]      # default both: ["traditional", "steerable"]
+    fibers = ["steerable", "angled:30"]   # default both: ["traditional", "steerable"]; angled:DEG too
     anatomies = ["phantom-1", "all-shared"]   # default both phantoms
     target_regions = ["ventricles", "vocal_folds_inferior"]   # optional, for optimize
 
@@ -68,6 +68,7 @@ from larynx_sim.models.anatomy_io import TOML_NAME
 from larynx_sim.models.design import LAB_DESIGN, Design, design_from_toml
 from larynx_sim.models.errors import ParameterError
 from larynx_sim.models.input_files import parse_toml, read_text
+from larynx_sim.models.instrument_choice import INSTRUMENT_HELP, parse_instrument
 from larynx_sim.models.phantom import PHANTOM_NAMES
 from larynx_sim.models.run_limits import CONFIG_RAYS, LIMITS, SEED_END, STUDY_RUNS
 
@@ -191,7 +192,7 @@ def _design_values(design: Design, keys: tuple[str, ...]) -> dict[str, float]:
     values = {}
     for key in keys:
         table, name = key.split(".", 1)
-        if name in tables[table]:
+        if name in tables.get(table, {}):  # an empty [angled_fiber] is left out
             values[key] = tables[table][name]
     return values
 
@@ -324,6 +325,25 @@ def _choices(value: Any, allowed: tuple[str, ...], where: str, empty: bool = Fal
         if name in value[:i]:
             raise ParameterError(f"{where} lists {name!r} twice: give each once")
     return tuple(value)
+
+
+def _fibers(value: Any, where: str) -> tuple[str, ...]:
+    """A non-empty list of instruments (models.instrument_choice: "steerable",
+    "traditional", "angled:30"), canonical names, each once."""
+    if not isinstance(value, list) or not value:
+        raise ParameterError(f"{where} = {value!r} is not allowed: must be a non-empty list of: {INSTRUMENT_HELP}")
+    names = []
+    for name in value:
+        if not isinstance(name, str):
+            raise ParameterError(f"{where}: {name!r} is not allowed: one of {INSTRUMENT_HELP}")
+        try:
+            canonical = parse_instrument(name).name
+        except ParameterError as error:
+            raise ParameterError(f"{where}: {str(error).removeprefix('--fiber ')}") from None
+        if canonical in names:
+            raise ParameterError(f"{where} lists {name!r} twice: give each once")
+        names.append(canonical)
+    return tuple(names)
 
 
 def _seeds(value: Any, where: str) -> tuple[int, ...]:
@@ -513,7 +533,7 @@ def study_from_toml(text: str, source: str = "<string>", shared_root: Path | Non
         name=_name(s["name"], f"{where} name"), source=source, designs=designs, swept_keys=swept_keys,
         anatomies=_anatomies(s["anatomies"], Path.cwd() if folder is None else Path(folder), root,
                              f"{where} anatomies"),
-        fibers=_choices(s["fibers"], FIBERS, f"{where} fibers"), protocol=protocol, configs=configs, rays=rays,
+        fibers=_fibers(s["fibers"], f"{where} fibers"), protocol=protocol, configs=configs, rays=rays,
         seeds=_seeds(s["seeds"], f"{where} seeds"),
         target_regions=_choices(s["target_regions"], REGION_NAMES, f"{where} target_regions", empty=True),
         search=_search(doc, base, source), base=base)

@@ -1,6 +1,7 @@
 """MjSpec builder of the traditional fiber: a bare straight fiber (lab code OD 0.6 mm,
 models.design.TraditionalFiberDesign) that advances and rolls through the working
-channel and cannot bend."""
+channel and cannot bend. Its collision geoms get the instrument contact parameters
+(models.mjcf_defaults.set_instrument_contacts) for the mount's timestep."""
 
 from __future__ import annotations
 
@@ -8,7 +9,7 @@ import mujoco
 
 from larynx_sim.models.design import TraditionalFiberDesign
 from larynx_sim.models.instrument_mount import InstrumentMount, add_carriage_actuators, add_carriage_joints
-from larynx_sim.models.mjcf_defaults import add_default_classes, new_spec, split_span
+from larynx_sim.models.mjcf_defaults import add_default_classes, new_spec, set_instrument_contacts, split_span
 from larynx_sim.models.sheath_spec import FIBER_RGBA
 
 TRADITIONAL_FIBER_DIAMETER = TraditionalFiberDesign().diameter
@@ -20,6 +21,7 @@ def build_traditional_fiber_spec(length: float, mount: InstrumentMount, base_len
     behind it to `fiber_tip` at `length` [m] ahead, z along the beam."""
     spec = new_spec("traditional_fiber")
     classes = add_default_classes(spec)
+    set_instrument_contacts(classes.collision, mount.timestep)
     body = spec.worldbody.add_body(name="fiber_base")
     add_carriage_joints(body, mount)
     half, centre = (length + base_length) / 2.0, (length - base_length) / 2.0

@@ -218,7 +218,8 @@ def bench_render(anatomy: str = "phantom-1", frames: int = 60) -> list[BenchResu
 class ContactSweep:
     """Instrument-tissue contacts over a physics sweep: steps run, the deepest
     penetration [m] (positive), steps with one deeper than 0.2 mm / 0.5 mm, MuJoCo
-    warnings and steps with a NaN."""
+    warnings, steps with a NaN and steps with any instrument-hull contact (touching
+    or within the contact margin)."""
 
     steps: int
     deepest: float
@@ -226,12 +227,16 @@ class ContactSweep:
     over_0_5mm: int
     warnings: int
     nans: int
+    touching: int = 0
 
 
-def physics_contact_sweep(built, targets: int = 2000, hold_steps: int = 20, seed: int = 0) -> ContactSweep:
+def physics_contact_sweep(built, targets: int = 2000, hold_steps: int = 20, seed: int = 0,
+                          start=None) -> ContactSweep:
     """Random fiber targets (tendon, roll, advance uniform in the box; the scope held at
     the start) through sim.controller.Controller, each held `hold_steps` steps, with
-    the deepest instrument-hull contact of every step."""
+    the deepest instrument-hull contact of every step (geometric overlap: a contact
+    still inside the instrument's margin, at a positive distance, is no depth).
+    start: the q [SI] the controller and the data start from (default the scene's)."""
     import mujoco
 
     from larynx_sim.sim.controller import Controller
@@ -241,11 +246,13 @@ def physics_contact_sweep(built, targets: int = 2000, hold_steps: int = 20, seed
     tissue = np.array([n.startswith("tissue/hull") for n in names])
     instrument = np.array([n.startswith("instrument/") for n in names])
     controller = Controller(built)
-    start = np.asarray(built.start_configuration, dtype=float)
+    if start is not None:  # the instrument's joints where the kinematics put them at q
+        built.configurator.apply(data, start)
+    start = np.asarray(built.start_configuration if start is None else start, dtype=float)
     box = built.configurator.box
     controller.reset(start)
     rng = np.random.default_rng(seed)
-    deepest, over_02, over_05, steps, nans = 0.0, 0, 0, 0, 0
+    deepest, over_02, over_05, steps, nans, touching = 0.0, 0, 0, 0, 0, 0
     for _ in range(targets):
         q = start.copy()
         q[3:] = box.lower[3:] + rng.random(3) * (box.upper[3:] - box.lower[3:])
@@ -259,12 +266,13 @@ def physics_contact_sweep(built, targets: int = 2000, hold_steps: int = 20, seed
             n = data.ncon
             g1, g2, dist = data.contact.geom1[:n], data.contact.geom2[:n], data.contact.dist[:n]
             pair = (tissue[g1] & instrument[g2]) | (tissue[g2] & instrument[g1])
-            depth = float(-dist[pair].min()) if pair.any() else 0.0
+            depth = max(float(-dist[pair].min()), 0.0) if pair.any() else 0.0
+            touching += bool(pair.any())
             deepest = max(deepest, depth)
             over_02 += depth > 0.2e-3
             over_05 += depth > 0.5e-3
     warnings = int(sum(w.number for w in data.warning))
-    return ContactSweep(steps, deepest, over_02, over_05, warnings, nans)
+    return ContactSweep(steps, deepest, over_02, over_05, warnings, nans, touching)
 
 
 def bench_physics(anatomy: str = "phantom-1", targets: int = 2000) -> list[BenchResult]:
@@ -276,8 +284,9 @@ def bench_physics(anatomy: str = "phantom-1", targets: int = 2000) -> list[Bench
     sweep = physics_contact_sweep(built, targets)
     wall = time.perf_counter() - start
     detail = (f"{anatomy}, steerable, {targets} random fiber targets x 20 steps: deepest instrument-hull contact "
-              f"{sweep.deepest * 1e3:.2f} mm; steps deeper than 0.2 mm {sweep.over_0_2mm} of {sweep.steps}, "
-              f"deeper than 0.5 mm {sweep.over_0_5mm}; MuJoCo warnings {sweep.warnings}; NaN steps {sweep.nans}")
+              f"{sweep.deepest * 1e3:.3f} mm; steps deeper than 0.2 mm {sweep.over_0_2mm} of {sweep.steps}, "
+              f"deeper than 0.5 mm {sweep.over_0_5mm}; MuJoCo warnings {sweep.warnings}; NaN steps {sweep.nans}; "
+              f"steps with a contact {sweep.touching}")
     return [_summary("physics_sweep_per_step", [wall / max(sweep.steps, 1)], None, detail)]
 
 
@@ -297,7 +306,61 @@ def bench_sweep_figures(anatomy: str = "phantom-1") -> list[BenchResult]:
     return results
 
 
-BENCHMARKS = ("settle", "collision", "rays", "protocol", "strict", "table2", "render", "physics", "sweep")
+def shared_scan(name: str) -> str | None:
+    """The shared scan `name` beside the working folder or this checkout (None if absent)."""
+    from pathlib import Path
+
+    for root in (Path.cwd(), Path(__file__).resolve().parents[1]):
+        candidate = root.parent / "shared" / "data" / "larynx" / name
+        if candidate.is_dir():
+            return str(candidate)
+    return None
+
+
+def bench_reach(anatomy: str, target_s: float = 30.0) -> list[BenchResult]:
+    """Wall time of `larynx-sim reach`'s planning (sim.reach.plan_reach: scene builds, the
+    hulls from the disk cache, sampling, search, fraction; not the stills) for its three
+    default instruments at the default settings, on a 2 mm target around the scored face
+    nearest to the point 16 mm into the airway along the endoscope's axis (a point on
+    the cropped surface)."""
+    from larynx_sim.models.reach_target import target_from_point
+    from larynx_sim.sim.reach import DEFAULT_INSTRUMENTS, ReachParams, plan_reach
+    from larynx_sim.sim.scene_builder import SceneDescription, load_scene_anatomy
+
+    description = SceneDescription(anatomy=anatomy)
+    scene = load_scene_anatomy(description)
+    centroids = scene.scored.vertices[scene.scored.faces].mean(axis=1)
+    ahead = scene.entry_point + 16e-3 * scene.entry_direction
+    point_mm = centroids[int(np.argmin(np.linalg.norm(centroids - ahead, axis=1)))] * 1e3
+    target = target_from_point(scene.scored, point_mm, 2.0)
+    start = time.perf_counter()
+    plan = plan_reach(description, target, DEFAULT_INSTRUMENTS, ReachParams())
+    wall = time.perf_counter() - start
+    answers = ", ".join(f"{r.instrument.name} {'yes' if r.reachable else 'no'} {r.fraction_seen:.0%}"
+                        for r in plan.results)
+    detail = (f"{scene.name}, target {np.round(point_mm, 2).tolist()} mm r 2 mm, {ReachParams().configs} "
+              f"configurations per body: {answers} (target <= {target_s:g} s)")
+    return [_summary("reach_three_instruments", [wall], target_s, detail)]
+
+
+def bench_report_page(opens: int = 5) -> list[BenchResult]:
+    """The design-review page of the README's main job (sim.report_bench): its first
+    and later openings in headless Chromium (target < 3 s), its size (budget 15 MB)."""
+    from larynx_sim.sim.report_bench import OPEN_TARGET_S, PAGE_BUDGET_BYTES, bench_report
+
+    b = bench_report(opens=opens)
+    what = (f"README main job (phantom-1, phantom-2 x traditional, steerable, 10,000 x 1,000): report.html "
+            f"{b.size / 1e6:.1f} MB (budget {PAGE_BUDGET_BYTES / 1e6:.0f} MB), written in {b.write_s:.2f} s, "
+            f"{len(b.errors)} console errors")
+    return [_summary("report_first_open", [b.first_open_s], OPEN_TARGET_S, f"{what}; a fresh headless Chromium"),
+            _summary("report_open", list(b.open_s), OPEN_TARGET_S, f"{what}; opened again in the same browser"),
+            _summary("report_reference_3d_open", list(b.reference_open_s), None,
+                     "plotly.js and a 3D view of one triangle, opened in the same browser: the floor the "
+                     "browser's WebGL start sets (software GL in headless Chromium)")]
+
+
+BENCHMARKS = ("settle", "collision", "rays", "protocol", "strict", "table2", "render", "physics", "sweep", "reach",
+              "report")
 
 
 def table2_anatomy(anatomy: str) -> str | None:
@@ -337,8 +400,22 @@ def run_benchmarks(repeats: int = 200, only: tuple[str, ...] = BENCHMARKS,
             results += bench_table2(table2)
     if "physics" in only:
         results += bench_physics(anatomy)
+    if "reach" in only:
+        reach = anatomy if not anatomy.startswith("phantom-") else shared_scan("larynx3_c1")
+        if reach is None:
+            print("larynx-sim bench: reach skipped: needs ../shared/data/larynx/larynx3_c1 or --anatomy",
+                  file=sys.stderr)
+        else:
+            results += bench_reach(reach)
     if "sweep" in only:
         results += bench_sweep_figures(anatomy)
+    if "report" in only:
+        from larynx_sim.sim.report_browser import find_chromium
+
+        if find_chromium() is None:
+            print("larynx-sim bench: report skipped: needs Chromium (Debian's `chromium`)", file=sys.stderr)
+        else:
+            results += bench_report_page()
     if "render" in only:
         from larynx_sim.sim.coverage_picture import RenderError
 

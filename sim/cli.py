@@ -31,6 +31,7 @@ from larynx_sim.sim.cli_options import (
     add_anatomy_options,
     add_calibration_option,
     add_design_option,
+    add_fiber_option,
     add_output_folder_option,
     format_configuration,
     print_json,
@@ -40,7 +41,8 @@ from larynx_sim.sim.cli_options import (
 EXIT_INTERNAL, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 1, 2, 130
 DEBUG_HELP = "on a failure, also print the Python traceback (for a bug report)"
 # sim.bench.BENCHMARKS, not imported here so that parsing a command line loads no MuJoCo
-BENCH_CHOICES = ("settle", "collision", "rays", "protocol", "strict", "table2", "render", "physics", "sweep")
+BENCH_CHOICES = ("settle", "collision", "rays", "protocol", "strict", "table2", "render", "physics", "sweep",
+                 "reach", "report")
 
 
 MAX_KINEMATICS_STEPS = 10_000  # rows of the bend curve; with --compare-sim each is a settle (~0.5 ms)
@@ -184,7 +186,7 @@ def cmd_coverage(args: argparse.Namespace) -> int:
     finally:
         if bar:
             bar.close()
-    document = batch.write(out)
+    document = batch.write(out, report=not args.no_report)
     missing = missing_pictures(document["pictures"])
     if missing:
         print(f"larynx-sim coverage: warning: {missing} (recorded in coverage.json; the rest is written)",
@@ -193,7 +195,8 @@ def cmd_coverage(args: argparse.Namespace) -> int:
         print_json(document)
     else:
         print(coverage_table(batch.summary))
-        print(f"\nwrote {out}/ (coverage.json, coverage.csv, summary.csv, one .ply and .png per run; "
+        print(f"\nwrote {out}/ (coverage.json, coverage.csv, summary.csv, one .ply and .png per run"
+              f"{'' if args.no_report else ', report.html: open it in a browser'}; "
               f"every run also reports {', '.join(m for m in MEASURES if m != batch.parameters['protocol'])} areas)")
     return 0
 
@@ -231,8 +234,7 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Write DIR/scene.xml and DIR/assets/; it reloads with "
                                    "mujoco.MjModel.from_xml_path and opens in python -m mujoco.viewer.")
     p.add_argument("--sheath-only", action="store_true", help="the sheath alone on a plain background")
-    p.add_argument("--fiber", choices=["steerable", "traditional"], default="steerable",
-                   help="instrument in the working channel (default steerable)")
+    add_fiber_option(p)
     add_output_folder_option(p)
     add_anatomy_options(p)
     add_design_option(p)
@@ -247,7 +249,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="run only this benchmark (repeatable; default all): protocol = one paper-protocol run, "
                         "strict = one strict run, table2 = Table II's six runs on larynx2_c2 (2 workers), "
                         "physics = instrument-tissue contact depth over 2,000 random targets, sweep = design-study "
-                        "jobs per minute on the process pool and on Dask")
+                        "jobs per minute on the process pool and on Dask, reach = `reach` for three instruments "
+                        "on larynx3_c1 (or --anatomy), report = size of the main job's report.html and its "
+                        "opening time in headless Chromium")
     p.add_argument("--anatomy", metavar="ID_OR_PATH",
                    help="anatomy of every figure but the settle (default phantom-1; "
                         "a scan folder, e.g. ../shared/data/larynx/larynx3_c1, for real-anatomy figures)")
@@ -262,8 +266,7 @@ def build_parser() -> argparse.ArgumentParser:
                                    "each configuration must see the spot it lases). Every run reports the "
                                    "laser-reached, paper and strict areas. Default: both fibers on both phantoms.")
     add_anatomy_options(p, repeatable=True)
-    p.add_argument("--fiber", action="append", choices=["traditional", "steerable"],
-                   help="fiber to run (repeatable; default both)")
+    add_fiber_option(p, repeatable=True)
     p.add_argument("--protocol", choices=["paper", "strict"], default="paper",
                    help="sampler and headline area (default paper: comparable with the published numbers)")
     p.add_argument("--configs", type=int, default=10_000,
@@ -289,6 +292,8 @@ def build_parser() -> argparse.ArgumentParser:
     add_output_folder_option(p, default="results/<timestamp>/")
     p.add_argument("--json", action="store_true", help="print the JSON document instead of the table")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--no-report", action="store_true",
+                   help="do not write DIR/report.html, the design-review page (`larynx-sim report DIR` writes it)")
     add_design_option(p)
     add_calibration_option(p)
     p.set_defaults(handler=cmd_coverage)

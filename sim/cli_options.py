@@ -12,6 +12,32 @@ def add_design_option(parser: argparse.ArgumentParser) -> None:
                         help="sheath and fiber design, TOML in mm/deg (default: the paper's prototype)")
 
 
+def instrument_argument(text: str) -> str:
+    """argparse `type=` of --fiber: the canonical instrument name ("steerable",
+    "traditional", "angled:30"); a bad one is refused in one line (exit 2)."""
+    from larynx_sim.models.errors import ParameterError
+    from larynx_sim.models.instrument_choice import parse_instrument
+
+    try:
+        return parse_instrument(text).name
+    except ParameterError as error:
+        raise argparse.ArgumentTypeError(str(error).removeprefix("--fiber ")) from None
+
+
+def add_fiber_option(parser: argparse.ArgumentParser, repeatable: bool = False,
+                     default: str | None = "steerable") -> None:
+    """Add `--fiber` (models.instrument_choice): one instrument, or repeatable."""
+    from larynx_sim.models.instrument_choice import INSTRUMENT_HELP
+
+    if repeatable:
+        parser.add_argument("--fiber", action="append", type=instrument_argument, metavar="FIBER",
+                            help=f"instrument to run: {INSTRUMENT_HELP} (repeatable; default traditional "
+                                 "and steerable)")
+    else:
+        parser.add_argument("--fiber", type=instrument_argument, default=default, metavar="FIBER",
+                            help=f"instrument in the working channel: {INSTRUMENT_HELP} (default {default})")
+
+
 def print_json(document: dict) -> None:
     """Print one JSON document on stdout, indented, keys in insertion order."""
     print(json.dumps(document, indent=2, sort_keys=False))

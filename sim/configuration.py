@@ -23,6 +23,7 @@ from larynx_sim.models.configuration_space import format_q as format_q  # re-exp
 from larynx_sim.models.design import Design
 from larynx_sim.models.endoscope_spec import EndoscopeDesign, segment_name
 from larynx_sim.models.errors import ParameterError
+from larynx_sim.models.instrument_choice import instrument_body
 from larynx_sim.models.instrument_mount import InstrumentMount
 from larynx_sim.models.kinematics import SheathKinematics
 from larynx_sim.models.scene import instrument_length
@@ -80,7 +81,7 @@ def configuration_box(instrument: str, design: Design = Design(),
         raise ParameterError(f"tendon range {tendon_range!r} is not allowed: one of {', '.join(TENDON_RANGES)}")
     mount = InstrumentMount.for_length(instrument_length(design))
     tendon = 0.0
-    if instrument == "steerable":
+    if instrument_body(instrument) == "steerable":
         s = design.sheath
         tendon = SheathKinematics(s).tendon_full_closure if tendon_range == "closure" else s.n_notches * s.notch_height
     lower = Configuration(endoscope_curvature=-endoscope.max_curvature, endoscope_roll=-endoscope.max_roll,
@@ -93,9 +94,11 @@ def configuration_box(instrument: str, design: Design = Design(),
 
 @dataclass(frozen=True)
 class ConfigurationQuery:
-    """Answer for one q: fiber-tip pose (z along the beam) and camera pose (z along the
-    viewing direction, x as the image's x), 4x4 in the world frame [m], and whether
-    the instrument or the endoscope touches the tissue hulls."""
+    """Answer for one q: fiber-tip pose (z along the fiber axis: the beam of a straight
+    fiber; an angled fiber's beam is Instrument.beam_axis in this frame, so the fiber
+    roll aims it) and camera pose (z along the viewing direction, x as the image's x),
+    4x4 in the world frame [m], and whether the instrument or the endoscope touches
+    the tissue hulls."""
 
     tip_pose: np.ndarray
     camera_pose: np.ndarray
@@ -131,7 +134,7 @@ class SceneConfigurator:
         self._is_shaft = np.array([name == "endoscope/shaft" for name in bodies])
         self._qpos = model.qpos0.copy()
         self._kin = None
-        if instrument == "steerable":
+        if instrument_body(instrument) == "steerable":
             s = design.sheath
             self._kin = SheathKinematics(s)
             self._notches = np.array([adr(f"instrument/{notch_name(i)}_hinge") for i in range(s.n_notches)])

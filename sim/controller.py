@@ -19,6 +19,13 @@ Notches behind the channel exit are held straight by their `in_channel` joint
 equalities (models.sheath_spec), switched each step from the carriage's advance: the
 endoscope itself does not collide with the instrument.
 
+Physics (models.sheath_spec, models.mjcf_defaults): the controller steps its own copy of
+the scene's model (`model`) whose instrument geoms carry the contact margin, which the
+scene itself leaves out so that the kinematic collision checks count only touching
+geoms; a data made from the scene's model steps with it (same sizes). The tendon's
+ctrl leads the setpoint by its speed times kv / kp of the servo, so the servo's damping
+does not hold the tendon back while it moves at the commanded speed.
+
 Calibration (models.calibration): a commanded displacement drives the model's tendon
 by calibration.model_displacement(dl, design), and the sheath carries the measured
 pre-curvature, so the scene must be built from `calibrated_description(...)`.
@@ -26,6 +33,7 @@ pre-curvature, so the scene must be built from `calibrated_description(...)`.
 
 from __future__ import annotations
 
+import copy
 from dataclasses import replace
 import math
 
@@ -38,6 +46,7 @@ from larynx_sim.models.configuration_space import Q
 from larynx_sim.models.design import Design
 from larynx_sim.models.errors import ParameterError
 from larynx_sim.models.kinematics import SheathKinematics
+from larynx_sim.models.mjcf_defaults import instrument_contact_margin
 from larynx_sim.models.sheath_spec import in_channel_name
 from larynx_sim.sim.configuration import ConfigurationBox
 from larynx_sim.sim.scene_builder import BuiltScene, SceneDescription
@@ -103,7 +112,9 @@ class Controller:
 
     Attributes: `box` (commanded bounds; the tendon's upper bound is the calibrated full
     closure), `tendon_limit` (the bend-limit clamp, commanded [m]), `start` (the scene's
-    start configuration, commanded), `target`, `setpoint`.
+    start configuration, commanded), `target`, `setpoint`, `model` (the physics copy
+    with the contact margin, to step with), `tendon_lead` (kv / kp of the tendon servo
+    [s], 0 without a tendon).
     """
 
     def __init__(self, built: BuiltScene, calibration: TendonCalibration | None = None,
@@ -117,7 +128,8 @@ class Controller:
             raise ParameterError("the scene was built without the calibration's pre-curvature "
                                  f"({math.degrees(calibration.intercept):.2f} deg); build it from "
                                  "larynx_sim.sim.controller.calibrated_description(description, calibration)")
-        self.model, self.configurator = built.model, built.configurator
+        self.model = instrument_contact_margin(copy.deepcopy(built.model))
+        self.configurator = built.configurator
         self.design, self.calibration = design, calibration
         self.dt = float(built.model.opt.timestep)
         self.rates = max_rates(ActuationUnit(sheath=design.sheath)) if rates is None else np.asarray(rates, float)
@@ -131,13 +143,16 @@ class Controller:
         model_limit = min(bend_limited_displacement(design), model_box.upper[Q.TENDON]) if steerable else 0.0
         self.tendon_limit = model_limit / self._gain
         self.start = self.box.check(self.commanded(built.start_configuration)).copy()
-        self.held_equalities = None
+        self.held_equalities, self.tendon_lead = None, 0.0
         if steerable:  # notch equalities, on while the notch is behind the channel exit
             s = design.sheath
             self.held_equalities = np.array([built.model.equality(f"instrument/{in_channel_name(i)}").id
                                    for i in range(s.n_notches)])
             self._notch_z = s.notch_height / 2 + np.arange(s.n_notches) * (s.notch_height + s.notch_spacing)
             self._advance = int(built.model.jnt_qposadr[built.model.joint("instrument/advance").id])
+            tendon = built.model.actuator("instrument/tendon")
+            self._tendon_actuator = tendon.id
+            self.tendon_lead = -float(tendon.biasprm[2]) / float(tendon.gainprm[0])  # kv / kp [s]
         self.reset()
 
     def commanded(self, q_model) -> np.ndarray:
@@ -178,10 +193,14 @@ class Controller:
     def update(self, data: mujoco.MjData) -> None:
         """Move the setpoint one timestep toward the target and write data.ctrl."""
         reach = self.rates * self.dt
+        before = self.model_configuration(self.setpoint)[Q.TENDON]
         self.setpoint = self.setpoint + np.clip(self.target - self.setpoint, -reach, reach)
-        data.ctrl[:] = self.configurator.ctrl(self.model_configuration(self.setpoint))
+        model_q = self.model_configuration(self.setpoint)
+        data.ctrl[:] = self.configurator.ctrl(model_q)
         if self.held_equalities is not None:
             data.eq_active[self.held_equalities] = data.qpos[self._advance] + self._notch_z < 0.0
+            speed = (model_q[Q.TENDON] - before) / self.dt  # [m/s]
+            data.ctrl[self._tendon_actuator] += self.tendon_lead * speed
 
     def step(self, data: mujoco.MjData, nstep: int = 1) -> None:
         """`nstep` physics steps, each after `update`."""

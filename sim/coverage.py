@@ -31,6 +31,7 @@ import time
 import numpy as np
 
 from larynx_sim.models.errors import ParameterError
+from larynx_sim.models.instrument_choice import parse_instrument
 from larynx_sim.models.run_limits import CONFIG_RAYS as _CONFIG_RAYS
 from larynx_sim.models.run_limits import LIMITS, SEED_END
 from larynx_sim.sim.ray_stage import cast_coverage
@@ -157,6 +158,13 @@ def _camera_pass(built, reached: np.ndarray, cameras: np.ndarray, params: Covera
                        params.backend)
 
 
+def beam_axis(instrument: str) -> np.ndarray | None:
+    """The beam axis of `instrument` in its tip frame; None for the tip's +z (straight
+    beams keep the ray stream they always had)."""
+    chosen = parse_instrument(instrument)
+    return chosen.beam_axis if chosen.beam_offset else None
+
+
 def _rays(built, tips: np.ndarray, cameras: np.ndarray, params: CoverageParams, half_angle: float):
     """Laser pass (with the strict camera check) and the paper camera pass."""
     scored = built.anatomy.scored
@@ -169,7 +177,8 @@ def _rays(built, tips: np.ndarray, cameras: np.ndarray, params: CoverageParams, 
         check = DepthCameraCheck(scored, cameras, endoscope)
     try:
         stage = cast_coverage(engine, tips, cameras, params.rays, half_angle, params.laser_range, endoscope,
-                              np.random.default_rng(np.random.SeedSequence([params.seed, 1])), camera_check=check)
+                              np.random.default_rng(np.random.SeedSequence([params.seed, 1])), camera_check=check,
+                              beam_axis=beam_axis(built.description.instrument))
     finally:
         if check is not None:
             check.close()

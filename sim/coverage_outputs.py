@@ -6,7 +6,8 @@ users too.
 
 The folder holds coverage.json (summary, runs, parameters, versions, pictures),
 coverage.csv (one row per run), summary.csv (per anatomy, fiber and region) and per run
-`<anatomy>_<fiber>[_seed<N>]` .ply (the map) and .png (a picture). It is staged and
+`<anatomy>_<fiber slug>[_seed<N>]` .ply (the map) and .png (a picture), e.g.
+`phantom-1_angled30.ply` for angled:30. It is staged and
 replaces an earlier output folder whole (models.atomic_files.staged_folder), so it
 never mixes two runs. A picture that cannot be made (no OpenGL on the machine) is left
 out and recorded in coverage.json's `pictures` with the reason; everything else is
@@ -35,6 +36,7 @@ from larynx_sim.models.anatomy import Anatomy, TriangleMesh
 from larynx_sim.models.atomic_files import atomic_write_text, staged_folder
 from larynx_sim.models.errors import ParameterError
 from larynx_sim.models.errors import RenderError as _RenderError
+from larynx_sim.models.instrument_choice import parse_instrument
 from larynx_sim.sim.batch import run_coverage_batch
 from larynx_sim.sim.coverage import CoverageJob, CoverageRun
 from larynx_sim.sim.scene_builder import load_scene_anatomy
@@ -133,10 +135,11 @@ class CoverageBatch:
         return cls.from_runs(runs, extra_parameters)
 
     def stems(self) -> list[str]:
-        """File stem of each run: anatomy_fiber, with _seed<N> where the batch has
-        several seeds."""
+        """File stem of each run: anatomy_fiber (the fiber's slug: "angled30" for
+        angled:30), with _seed<N> where the batch has several seeds."""
         several = len(self.parameters["seeds"]) > 1
-        stems = [f"{r['anatomy']}_{r['fiber']}" + (f"_seed{r['seed']}" if several else "") for r in self.records]
+        stems = [f"{r['anatomy']}_{parse_instrument(r['fiber']).slug}" + (f"_seed{r['seed']}" if several else "")
+                 for r in self.records]
         if len(set(stems)) != len(stems):
             twice = next(s for s in stems if stems.count(s) > 1)
             raise ParameterError(f"two runs of the batch would write {twice}.ply: one anatomy, fiber and seed each")
@@ -150,10 +153,12 @@ class CoverageBatch:
             document["pictures"] = pictures
         return document
 
-    def write(self, out: str | os.PathLike, pictures: bool = True, flag: str = "--out") -> dict:
+    def write(self, out: str | os.PathLike, pictures: bool = True, flag: str = "--out",
+              report: bool = True) -> dict:
         """Write the output folder `out` (replacing an earlier output whole; a non-empty
         folder of the user's own is refused, naming `flag`) and return coverage.json's
-        document. pictures=False: no .png, recorded as not asked for."""
+        document. pictures=False: no .png, recorded as not asked for; report=False: no
+        report.html (the review page, sim.report)."""
         with staged_folder(out, flag) as staging:
             made = {}
             for stem, anatomy, run in zip(self.stems(), self.anatomies, self.runs):
@@ -165,4 +170,8 @@ class CoverageBatch:
             write_coverage_csv(staging / "coverage.csv", [{k: r[k] for k in RUN_COLUMNS} for r in self.records],
                                RUN_COLUMNS)
             write_coverage_csv(staging / "summary.csv", summary_csv_rows(self.summary), SUMMARY_COLUMNS)
+            if report:  # inside the staging folder: the page lands with the run or not at all
+                from larynx_sim.sim.report import write_report
+
+                write_report(staging)
         return document

@@ -1,7 +1,9 @@
 """Laser beam sampling: ray directions uniform over the spherical cap of the beam cone.
 
-The beam leaves the fiber tip along the tip frame's +z axis and diverges with a full
-angle alpha, so every ray lies within `half_angle` = alpha / 2 of the axis. Rays are
+The beam leaves the fiber tip along its beam axis, the tip frame's +z axis or, for an
+angled-tip fiber, [sin a, 0, cos a] in the tip frame (models.instrument_choice), and
+diverges with a full angle alpha, so every ray lies within `half_angle` = alpha / 2 of
+the axis. The cap is drawn around +z and turned onto the axis by the minimal rotation. Rays are
 uniform in solid angle: cos(theta) uniform in [cos(half_angle), 1], phi uniform in
 [0, 2 pi). Every draw comes from the caller's `numpy.random.Generator`, so a given seed
 gives the same rays.
@@ -9,13 +11,32 @@ gives the same rays.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from larynx_sim.models.errors import ParameterError
 
 
-def laser_directions(n_rays: int, half_angle: float, rng: np.random.Generator) -> np.ndarray:
-    """(n_rays, 3) float32 unit vectors uniform over the cap of `half_angle` [rad] around +z."""
+def axis_rotation(axis) -> np.ndarray:
+    """(3, 3) minimal rotation taking +z onto the unit vector `axis` (Rodrigues); for
+    [sin a, 0, cos a] it is the turn by a about y. ParameterError on a bad axis."""
+    axis = np.asarray(axis, dtype=float)
+    norm = float(np.linalg.norm(axis)) if axis.shape == (3,) else math.nan
+    if not (math.isfinite(norm) and abs(norm - 1.0) <= 1e-6):
+        raise ParameterError(f"beam axis must be a finite (3,) unit vector, got {axis.tolist()!r}")
+    v = np.cross([0.0, 0.0, 1.0], axis)
+    c = float(axis[2])
+    if c <= -1.0 + 1e-12:
+        return np.diag([1.0, -1.0, -1.0])  # half turn about x
+    vx = np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+    return np.eye(3) + vx + vx @ vx / (1.0 + c)
+
+
+def laser_directions(n_rays: int, half_angle: float, rng: np.random.Generator, axis=None) -> np.ndarray:
+    """(n_rays, 3) float32 unit vectors uniform over the cap of `half_angle` [rad] around
+    `axis` (unit (3,), in the caller's frame; None: +z). The draws do not depend on the
+    axis: the same rng state gives the +z cap turned onto it."""
     if isinstance(n_rays, bool) or not isinstance(n_rays, (int, np.integer)) or n_rays < 0:
         raise ParameterError(f"n_rays must be a non-negative integer, got {n_rays!r}")
     half_angle = float(half_angle)
@@ -33,6 +54,10 @@ def laser_directions(n_rays: int, half_angle: float, rng: np.random.Generator) -
     phi = np.float32(2.0 * np.pi) * u[:, 1]
     np.multiply(sin_t, np.cos(phi), out=out[:, 0])
     np.multiply(sin_t, np.sin(phi), out=out[:, 1])
+    if axis is not None:
+        rotation = axis_rotation(axis)
+        if not np.array_equal(rotation, np.eye(3)):
+            out = out @ rotation.T.astype(np.float32)
     return out
 
 
@@ -47,20 +72,21 @@ def _check_pose(pose: np.ndarray) -> np.ndarray:
 
 
 def to_tip_frame(pose: np.ndarray, local_directions: np.ndarray) -> np.ndarray:
-    """Directions given in the tip frame (beam along +z) rotated into the world (n, 3)."""
+    """Directions given in the tip frame rotated into the world (n, 3)."""
     pose = _check_pose(pose)
     local = np.asarray(local_directions, dtype=float).reshape(-1, 3)
     return local @ pose[:3, :3].T
 
 
 def beam_rays(
-    pose: np.ndarray, n_rays: int, half_angle: float, rng: np.random.Generator
+    pose: np.ndarray, n_rays: int, half_angle: float, rng: np.random.Generator, axis=None
 ) -> tuple[np.ndarray, np.ndarray]:
     """Origins (n, 3) [m] at the tip and unit world directions (n, 3) of one laser shot.
 
-    pose: 4x4 tip pose in the world [m]; the beam points along its z axis.
+    pose: 4x4 tip pose in the world [m]; the beam points along `axis` in the tip frame
+    (None: its z axis).
     """
     pose = _check_pose(pose)
-    directions = to_tip_frame(pose, laser_directions(n_rays, half_angle, rng))
+    directions = to_tip_frame(pose, laser_directions(n_rays, half_angle, rng, axis))
     origins = np.broadcast_to(pose[:3, 3], directions.shape).copy()
     return origins, directions

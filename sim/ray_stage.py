@@ -1,8 +1,9 @@
 """The coverage ray stage: a laser shot from every sampled tip, and the camera check of
 each hit (paper section IV).
 
-Per configuration, `rays` directions uniform over the beam's spherical cap leave the
-fiber tip; the first face each one hits within the laser range is reached (as in the
+Per configuration, `rays` directions uniform over the beam's spherical cap (around the
+instrument's beam axis: the tip's z, or an angled fiber's offset axis) leave the fiber
+tip; the first face each one hits within the laser range is reached (as in the
 lab framework, only faces whose three vertices lie within `candidate_radius`, 7 mm, of
 the tip are candidates: a ray passes the others), and counts as seen when the
 endoscope camera of the same configuration sees that hit point (`camera_check`:
@@ -101,12 +102,14 @@ def embree_candidate_hits(engine: EmbreeRayEngine, o_local: np.ndarray, directio
 def cast_coverage(engine: RayEngine, tip_poses: np.ndarray, camera_poses: np.ndarray, rays: int,
                   half_angle: float, laser_range: float, endoscope: EndoscopeDesign,
                   rng: np.random.Generator, camera_check: CameraCheck | None = None,
-                  candidate_radius: float = 7e-3) -> RayStageResult:
+                  candidate_radius: float = 7e-3, beam_axis: np.ndarray | None = None) -> RayStageResult:
     """Laser hits and camera-seen hits per face of `engine.mesh` over all configurations.
 
     tip_poses, camera_poses: (N, 4, 4) world [m]; rays per configuration; half_angle
-    [rad] of the beam cone; laser_range [m]; camera_check: None for occlusion rays on
-    `engine`, else a CameraCheck; candidate_radius [m]. Same rng state -> same result.
+    [rad] of the beam cone around `beam_axis` (unit, tip frame; None: the tip's +z, an
+    angled fiber's is models.instrument_choice.Instrument.beam_axis); laser_range [m];
+    camera_check: None for occlusion rays on `engine`, else a CameraCheck;
+    candidate_radius [m]. Same rng state -> same result.
     """
     faces = len(engine.mesh.faces)
     hits = np.zeros(faces, dtype=np.int64)
@@ -118,7 +121,7 @@ def cast_coverage(engine: RayEngine, tip_poses: np.ndarray, camera_poses: np.nda
     for start in range(0, n, BATCH):
         tips = tip_poses[start:start + BATCH]
         k = len(tips)
-        local = laser_directions(rays * k, half_angle, rng).reshape(k, rays, 3)
+        local = laser_directions(rays * k, half_angle, rng, beam_axis).reshape(k, rays, 3)
         rotations = tips[:, :3, :3].transpose(0, 2, 1)
         config = np.repeat(np.arange(start, start + k), rays)
         if fast:

@@ -4,8 +4,13 @@ Nothing here changes the scene's own spec or model. Every part added is a visual
 (contype 0, conaffinity 0, no mass) or a camera, light or texture, so the copy has the
 scene's joints and bodies and a scene `qpos` poses it unchanged:
 
-- `beam`: an open cone on the fiber tip's body, apex at `fiber_tip`, along its z axis,
-  as long as the laser range, opening at the beam's half angle (translucent, unlit).
+- `beam`: an open cone on the fiber tip's body, apex at `fiber_tip`, along the beam
+  axis (the tip frame's z, or an angled fiber's [sin a, 0, cos a]), as long as the laser
+  range, opening at the beam's half angle (translucent, unlit).
+- for the `endoscope` view: the scope's own light, a spot on the tip body at the camera
+  looking along the tip's z, dimming with the square of the distance (mjsLight
+  attenuation), the scene's lights and headlight off but for a faint ambient, and the
+  tissue in a moist-mucosa material (red-pink, glossy), the instrument's colour dimmed.
 - `coverage_*`: the covered faces of the scored surface, copied 30 um to either side of
   each face, so they are drawn over the tissue from whichever side it is seen.
 - for the `external` view: a fixed camera `external`, a light at it, and the tissue cut
@@ -31,6 +36,25 @@ COVERED_RGBA = (0.16, 0.75, 0.27, 1.0)  # also sim.coverage_picture's
 NEAR_ALPHA = 0.1  # opacity of the tissue half between the external camera and the cut
 COVERAGE_OFFSET = 30e-6  # [m] overlay distance from the tissue: far above depth resolution
 BEAM_SEGMENTS = 32
+SCOPE_LIGHT = "render/scope_light"
+# 1 / (c + l d + q d^2) with d [m]: 0.8 at 4 mm from the tip, half at 8 mm, a fifth at
+# 16 mm, a sixteenth at 31 mm (a laryngoscope's lit-near, dark-far look).
+SCOPE_LIGHT_ATTENUATION = (1.0, 0.0, 1.0 / 8e-3**2)
+SCOPE_LIGHT_CUTOFF_DEG = 75.0  # spot half angle: past the 85 deg camera's corners
+SCOPE_LIGHT_EXPONENT = 1.0  # the spot dims toward its rim, as the light guides' lobe does
+SCOPE_LIGHT_DIFFUSE = (2.6, 2.4, 2.3)  # warm white; over 1 so that walls 5-10 mm away are well lit
+SCOPE_LIGHT_SPECULAR = (0.7, 0.7, 0.7)
+# The light's own ambient, dimmed with distance as its diffuse is: light scattered in the
+# mucosa, which keeps walls seen edge-on from the tip lit (Lambert alone leaves them dark).
+SCOPE_LIGHT_AMBIENT = (1.6, 1.6, 1.6)
+SCOPE_AMBIENT = (0.02, 0.02, 0.02)  # the far airway is not quite black
+MUCOSA = "render/mucosa"
+MUCOSA_RGBA = (0.80, 0.36, 0.34, 1.0)  # moist mucosa: red-pink
+MUCOSA_SPECULAR, MUCOSA_SHININESS = 0.6, 0.5  # wet: bright highlights where it faces the tip
+# The instrument 1-3 mm from the scope's light gets 5-10x the tissue's light: its colour
+# is dimmed by this so it shows as grey metal with its notches, not blown-out white
+# (a scope's exposure is set for the tissue).
+INSTRUMENT_SHADE = 0.45
 EXTERNAL_FOVY_DEG = 45.0
 EXTERNAL_ELEVATION_DEG = 20.0  # the external camera looks down at this angle
 FRAME_MARGIN = 2e-3  # [m] framed beyond the instrument's reach
@@ -120,15 +144,24 @@ def cone_mesh(length: float, half_angle: float, segments: int = BEAM_SEGMENTS) -
     return vertices, faces
 
 
-def add_beam(spec: mujoco.MjSpec, length: float, half_angle: float) -> None:
-    """The beam cone on the body of `instrument/fiber_tip`, in the site's frame."""
+def z_to(axis: np.ndarray) -> np.ndarray:
+    """(3, 3) minimal rotation taking +z onto the unit vector `axis`."""
+    quat, rot = np.zeros(4), np.zeros(9)
+    mujoco.mju_quatZ2Vec(quat, np.asarray(axis, float))
+    mujoco.mju_quat2Mat(rot, quat)
+    return rot.reshape(3, 3)
+
+
+def add_beam(spec: mujoco.MjSpec, length: float, half_angle: float, axis=(0.0, 0.0, 1.0)) -> None:
+    """The beam cone on the body of `instrument/fiber_tip`, around `axis` (unit, in the
+    site's frame)."""
     site = spec.site("instrument/fiber_tip")
     spec.add_material(name="render/beam", rgba=list(BEAM_RGBA), emission=1.0, specular=0.0, shininess=0.0)
     vertices, faces = cone_mesh(length, half_angle)
     quat = np.asarray(site.quat, float)
     rot = np.zeros(9)
     mujoco.mju_quat2Mat(rot, quat / np.linalg.norm(quat))
-    vertices = vertices @ rot.reshape(3, 3).T + np.asarray(site.pos, float)
+    vertices = vertices @ (rot.reshape(3, 3) @ z_to(axis)).T + np.asarray(site.pos, float)
     _add_mesh_geom(site.parent, spec, "render/beam", vertices, faces, BEAM_RGBA, material="render/beam")
 
 
@@ -165,3 +198,37 @@ def add_external(spec: mujoco.MjSpec, tissue: TriangleMesh, view: ExternalView) 
     near = near_faces(tissue, view)
     add_surface(spec, "render/tissue_far", tissue, ~near, TISSUE_RGBA)
     add_surface(spec, "render/tissue_near", tissue, near, (*TISSUE_RGBA[:3], NEAR_ALPHA))
+
+
+def add_scope_light(spec: mujoco.MjSpec, camera: str = "endoscope/camera") -> None:
+    """The endoscope's own light (module docstring): a spot at `camera` on its body,
+    along the body's z; every other light and the headlight off, a faint ambient."""
+    for light in spec.lights:
+        light.active = False
+    spec.visual.headlight.ambient = list(SCOPE_AMBIENT)
+    spec.visual.headlight.diffuse = [0.0, 0.0, 0.0]
+    spec.visual.headlight.specular = [0.0, 0.0, 0.0]
+    cam = spec.camera(camera)
+    cam.parent.add_light(name=SCOPE_LIGHT, type=mujoco.mjtLightType.mjLIGHT_SPOT, pos=list(map(float, cam.pos)),
+                         dir=[0.0, 0.0, 1.0], castshadow=False, attenuation=list(SCOPE_LIGHT_ATTENUATION),
+                         cutoff=SCOPE_LIGHT_CUTOFF_DEG, exponent=SCOPE_LIGHT_EXPONENT,
+                         diffuse=list(SCOPE_LIGHT_DIFFUSE), specular=list(SCOPE_LIGHT_SPECULAR),
+                         ambient=list(SCOPE_LIGHT_AMBIENT))
+
+
+def shade_instrument(spec: mujoco.MjSpec, factor: float = INSTRUMENT_SHADE, prefix: str = "instrument/") -> None:
+    """Visual geoms of the bodies named `prefix`... (this copy's) with rgb times `factor`;
+    call it before adding render-only geoms to those bodies (the beam)."""
+    for geom in spec.geoms:
+        if geom.parent.name.startswith(prefix) and geom.contype == 0 and geom.conaffinity == 0:
+            rgba = np.asarray(geom.rgba, float)
+            geom.rgba = [*(factor * rgba[:3]), rgba[3]]
+
+
+def add_mucosa(spec: mujoco.MjSpec, geom: str = "tissue/visual") -> None:
+    """The moist-mucosa material on the tissue geom `geom` (this copy's only). No texture:
+    a procedural one costs about 60 % more time a frame on CPU GL (llvmpipe, measured)."""
+    spec.add_material(name=MUCOSA, rgba=list(MUCOSA_RGBA), specular=MUCOSA_SPECULAR, shininess=MUCOSA_SHININESS,
+                      reflectance=0.0)
+    tissue = spec.geom(geom)
+    tissue.material, tissue.rgba = MUCOSA, list(MUCOSA_RGBA)

@@ -5,15 +5,20 @@ with the laser beam and, optionally, the coverage on the tissue.
         rgb = renderer.render(data)          # (480, 640, 3) uint8 RGB, image up at the top
 
 Cameras: `endoscope` is the scope's tip camera (85 deg vertical field of view, as in the
-model; its headlight plays the scope's light). `external` is fixed for the renderer's
+model) as a laryngoscope shows it: lit only by the scope's own light at the tip, which
+falls off with the square of the distance (near tissue bright, the far airway dark), the
+tissue in a moist-mucosa material, the corners masked black as a scope's round image
+circle is (sim.render_model). `external` is fixed for the renderer's
 life: with the endoscope at its `start` pose it frames the instrument out of the channel
 (at zero advance, bent any way), looking at the middle of the straight instrument (or
 at `lookat` [m]) from across its bending plane, 20 deg from above, with the tissue cut
 open by a plane through that point facing the camera: the near half translucent, the
 far half opaque (sim.render_model). The beam is an unlit translucent blue cone from
-`fiber_tip` along its z axis, as long as the laser range, with its axis drawn up to
-the first tissue hit within that range and a spot there (a ray from sim.rays, against
-the tissue surface only; `beam_hit` keeps the point).
+`fiber_tip` along `beam_axis` (in the tip frame: +z, or an angled fiber's
+[sin a, 0, cos a]), as long as the laser range, with its axis drawn up to the first
+tissue hit within that range and the green aiming spot there: a bright core in a
+translucent disc the size of the beam's footprint (a ray from sim.rays, against the
+tissue surface only; `beam_hit` keeps the point).
 `coverage` is the (F,) bool of reached and seen faces of the scored surface
 (`CoverageRun.covered`), drawn green.
 
@@ -37,6 +42,7 @@ import numpy as np
 
 from larynx_sim.models.anatomy import face_mask
 from larynx_sim.models.errors import LarynxSimError, ParameterError
+from larynx_sim.models.instrument_choice import parse_instrument
 from larynx_sim.sim import render_model
 from larynx_sim.sim.coverage import CoverageParams
 from larynx_sim.sim.offscreen import Offscreen, RenderError, check_image_size, fit_buffer
@@ -46,13 +52,36 @@ from larynx_sim.sim.scene_builder import BuiltScene
 __all__ = ["CAMERAS", "RenderError", "SceneRenderer", "rendering_fps"]
 
 CAMERAS = ("endoscope", "external")
-SPOT_RGBA = np.array([0.55, 0.85, 1.0, 1.0], dtype=np.float32)
+SPOT_RGBA = np.array([0.1, 1.0, 0.1, 1.0], dtype=np.float32)  # the aiming spot's bright core
+GLOW_RGBA = np.array([0.1, 1.0, 0.1, 0.4], dtype=np.float32)  # the green aiming beam's footprint
+SPOT_CORE = 0.3  # the bright core's radius / the footprint's
 AXIS_RGBA = np.array([0.15, 0.65, 1.0, 1.0], dtype=np.float32)
 AXIS_WIDTH_PX = 2.0
 FIBER_CORE_RADIUS = 100e-6  # [m] FP200ERT 200 um core (facts.md): the spot's smallest radius
-SPOT_HALF_THICKNESS = 40e-6  # [m] the spot disc is centred on the surface
+SPOT_HALF_THICKNESS = 40e-6  # [m] the spot is centred on the surface
+SPOT_CURVATURE_RADIUS = 8e-3  # [m] the spot stands above tissue curved down to this radius
+IMAGE_CIRCLE = 1.08  # endoscope: diameter of the round image circle / picture width (corners black)
 
 
+def _image_circle(width: int, height: int) -> np.ndarray:
+    """(height, width) bool: the pixels outside a scope's round image circle, centred,
+    of diameter IMAGE_CIRCLE x the picture's width (the corners go black)."""
+    v, u = np.mgrid[0:height, 0:width]
+    radius = 0.5 * IMAGE_CIRCLE * width
+    return (u + 0.5 - 0.5 * width) ** 2 + (v + 0.5 - 0.5 * height) ** 2 > radius**2
+
+
+def _unit_axis(beam_axis) -> np.ndarray:
+    """The beam axis as a (3,) float unit vector; ParameterError unless it is one."""
+    try:
+        axis = np.asarray(beam_axis, dtype=float)
+    except (TypeError, ValueError):
+        axis = np.full(1, math.nan)
+    norm = float(np.linalg.norm(axis)) if axis.shape == (3,) else math.nan
+    if not (math.isfinite(norm) and abs(norm - 1.0) <= 1e-6):
+        raise ParameterError(f"beam_axis {np.asarray(beam_axis).tolist()!r} is not allowed: must be a finite "
+                             "(3,) unit vector in the fiber tip's frame")
+    return axis / norm
 
 
 def _external_view(built: BuiltScene, lookat) -> render_model.ExternalView:
@@ -84,13 +113,15 @@ class SceneRenderer:
     laser; coverage: (F,) bool over the scored surface's faces or None; laser_range [m]
     and divergence (full cone angle) [rad] default to the coverage protocol's and the
     scene's instrument's (models.design.Design.beam_cone); lookat [m] for `external`;
-    shadows: the scene light's shadow map (off by default: about 5x slower on CPU GL).
+    shadows: the scene light's shadow map (off by default: about 5x slower on CPU GL);
+    beam_axis: (3,) unit beam direction in the fiber tip's frame, default the scene's
+    instrument's (+z but for an angled fiber, models.instrument_choice).
     """
 
     def __init__(self, built: BuiltScene, width: int = 640, height: int = 480, camera: str = "endoscope",
                  beam: bool = True, coverage: np.ndarray | None = None,
                  laser_range: float = CoverageParams.laser_range, divergence: float | None = None,
-                 lookat: np.ndarray | None = None, shadows: bool = False):
+                 lookat: np.ndarray | None = None, shadows: bool = False, beam_axis=None):
         self.width, self.height = check_image_size(width, height)
         if camera not in CAMERAS:
             raise ParameterError(f"camera {camera!r} is not allowed: must be one of {', '.join(CAMERAS)}")
@@ -101,6 +132,9 @@ class SceneRenderer:
         if not (isinstance(divergence, numbers.Real) and math.isfinite(divergence)
                 and 0.0 < divergence < math.pi):
             raise ParameterError(f"divergence {divergence!r} rad is not allowed: must be in (0, pi)")
+        if beam_axis is None:
+            beam_axis = parse_instrument(built.description.instrument).beam_axis
+        self.beam_axis = _unit_axis(beam_axis)
         self.camera, self.beam = camera, bool(beam)
         self.beam_hit: np.ndarray | None = None  # [m] first tissue hit of the beam axis at the last render
         self._laser_range, self._half_angle = float(laser_range), 0.5 * float(divergence)
@@ -117,6 +151,7 @@ class SceneRenderer:
         self._option.geomgroup[render_model.HIDDEN_GROUP] = 0
         self._view = Offscreen(self.model, self.width, self.height, max_geom=self.model.ngeom + 64)
         self._view.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = bool(shadows)  # about 5x slower on llvmpipe
+        self._outside = _image_circle(self.width, self.height) if camera == "endoscope" else None
 
     def _build_model(self, built: BuiltScene, coverage, lookat) -> mujoco.MjModel:
         """The scene's spec copied, with the render-only parts of sim.render_model."""
@@ -127,8 +162,12 @@ class SceneRenderer:
         spec.visual.headlight.ambient = [0.25, 0.25, 0.25]
         spec.visual.headlight.diffuse = [0.75, 0.75, 0.75]
         spec.visual.headlight.specular = [0.05, 0.05, 0.05]
+        if self.camera == "endoscope":
+            render_model.add_scope_light(spec)
+            render_model.add_mucosa(spec)
+            render_model.shade_instrument(spec)
         if self.beam:
-            render_model.add_beam(spec, self._laser_range, self._half_angle)
+            render_model.add_beam(spec, self._laser_range, self._half_angle, self.beam_axis)
         near = None
         if self.camera == "external":
             view = _external_view(built, lookat)
@@ -154,12 +193,15 @@ class SceneRenderer:
         self._view.update(own, self._camera, self._option)
         if self.beam:
             self._add_beam_marks()
-        return self._view.rgb()
+        rgb = self._view.rgb()
+        if self._outside is not None:
+            rgb[self._outside] = 0
+        return rgb
 
     def _add_beam_marks(self) -> None:
         """The beam axis up to the first tissue hit within range, and a spot there."""
         origin = self._data.site_xpos[self._tip].copy()
-        axis = self._data.site_xmat[self._tip].reshape(3, 3)[:, 2].copy()
+        axis = self._data.site_xmat[self._tip].reshape(3, 3) @ self.beam_axis
         hits = self._engine.first_hits(origin, axis[None], self._laser_range)
         hit = bool(hits.hit[0])
         end = hits.point[0] if hit else origin + self._laser_range * axis
@@ -177,17 +219,20 @@ class SceneRenderer:
         quat, mat = np.zeros(4), np.zeros(9)
         mujoco.mju_quatZ2Vec(quat, normal)
         mujoco.mju_quat2Mat(mat, quat)
-        self._decor(mujoco.mjtGeom.mjGEOM_CYLINDER, np.array([radius, SPOT_HALF_THICKNESS, 0.0]), end, mat,
-                    SPOT_RGBA)
+        for r, rgba in ((SPOT_CORE * radius, SPOT_RGBA), (radius, GLOW_RGBA)):
+            # A flat ellipsoid along the normal, as thin as lets its rim clear the tissue's
+            # curvature: what stands above the surface is a round disc centred on the hit.
+            depth = SPOT_HALF_THICKNESS + r**2 / (2.0 * SPOT_CURVATURE_RADIUS)
+            self._decor(mujoco.mjtGeom.mjGEOM_ELLIPSOID, np.array([r, r, depth]), end, mat, rgba)
 
     def _decor(self, kind, size, pos, mat, rgba) -> mujoco.MjvGeom | None:
-        """Append one unlit decoration geom to the scene; None if the scene is full."""
+        """Append one emissive decoration geom to the scene; None if the scene is full."""
         scene = self._view.scene
         if scene.ngeom >= scene.maxgeom:
             return None
         geom = scene.geoms[scene.ngeom]
         mujoco.mjv_initGeom(geom, kind, size, pos, mat, rgba)
-        geom.emission = 1.0
+        geom.emission, geom.specular = 1.0, 0.0  # lights add only to green: the spot stays green
         geom.category = mujoco.mjtCatBit.mjCAT_DECOR
         scene.ngeom += 1
         return geom

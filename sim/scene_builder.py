@@ -19,6 +19,7 @@ from larynx_sim.models.convex_decomposition import DecompositionParams, HullSet,
 from larynx_sim.models.design import Design
 from larynx_sim.models.endoscope_spec import EndoscopeDesign
 from larynx_sim.models.errors import StartCollision
+from larynx_sim.models.instrument_choice import parse_instrument
 from larynx_sim.models.scene import build_scene
 from larynx_sim.models.tissue_volume import TissueVolume, cached_tissue_volume
 from larynx_sim.models.tissue_wall import build_tissue_wall
@@ -30,7 +31,8 @@ WALL_THICKNESS = 1.0e-3  # [m] built behind open airway surfaces for collisions
 @dataclass(frozen=True)
 class SceneDescription:
     """Everything needed to rebuild a scene: anatomy (id, folder or mesh file), its
-    units and entry pose for bare meshes (mm), the instrument, designs, the
+    units and entry pose for bare meshes (mm), the instrument (models.instrument_choice:
+    "steerable", "traditional" or "angled:DEG", the traditional body), designs, the
     decomposition parameters, and how far the tendon axis of q reaches
     (sim.configuration.TENDON_RANGES)."""
 
@@ -43,6 +45,10 @@ class SceneDescription:
     endoscope: EndoscopeDesign = field(default_factory=EndoscopeDesign)
     decomposition: DecompositionParams = field(default_factory=DecompositionParams)
     tendon_range: str = "closure"
+
+    def __post_init__(self) -> None:
+        # The canonical instrument name ("angled:30" for "Angled:30.0"); a bad one is refused here.
+        object.__setattr__(self, "instrument", parse_instrument(self.instrument).name)
 
 
 @dataclass

@@ -31,7 +31,7 @@ a version bump: give such a sweep a new DIR.
 Outputs: `objective` is the protocol's covered area [cm2] ("area_cm2"), or where the
 study names target regions their sum ("target_cm2", regions the anatomy lacks count
 0). The plots: `coverage_vs_<key>.png` (per swept key, mean over anatomies and seeds,
-error bars their standard deviation) and `pareto_<fiber>.png` (mean objective against
+error bars their standard deviation) and `pareto_<fiber slug>.png` (mean objective against
 the mechanical cost: tendon force at closure [N], feasibility's tendon_force_n; lower is
 better; dominated designs grey). The same study and seeds give the same sweep.json
 byte for byte, keys ending in _s (timings) aside.
@@ -64,6 +64,7 @@ from larynx_sim.models.atomic_files import (
     staged_folder,
 )
 from larynx_sim.models.errors import InternalError, LarynxSimError, ParameterError
+from larynx_sim.models.instrument_choice import parse_instrument
 from larynx_sim.sim.batch import process_pool, single_threaded_blas, stop_pool, warm_hull_cache
 from larynx_sim.sim.coverage import CoverageJob, CoverageParams, run_coverage
 from larynx_sim.sim.scene_builder import SceneDescription, load_scene_anatomy
@@ -448,7 +449,8 @@ def plot_names(study, fibers_with_points: Sequence[str]) -> list[str]:
     """File names of the plots: one per swept key, one Pareto front per fiber with
     simulated designs (call it only where some fiber has)."""
     safe = [re.sub(r"[^A-Za-z0-9_.-]+", "_", key) for key in study.swept_keys]
-    return [f"coverage_vs_{s}.png" for s in safe] + [f"pareto_{f}.png" for f in fibers_with_points]
+    return [f"coverage_vs_{s}.png" for s in safe] + [f"pareto_{parse_instrument(f).slug}.png"
+                                                      for f in fibers_with_points]
 
 
 def sweep_document(plan: SweepPlan, records: dict[str, dict], elapsed_s: float) -> dict:
@@ -571,8 +573,9 @@ def write_plots(folder: Path, document: dict) -> None:
     names = document["plots"]
     for key, name in zip(keys, names):
         _parameter_plot(document, key, folder / name)
+    fiber_of_slug = {parse_instrument(f).slug: f for f in document["per_design"]}
     for name in names[len(keys):]:
-        _pareto_plot(document, name[len("pareto_"):-len(".png")], folder / name)
+        _pareto_plot(document, fiber_of_slug[name[len("pareto_"):-len(".png")]], folder / name)
 
 
 # --- bench ---------------------------------------------------------------------------------------------------------

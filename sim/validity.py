@@ -29,6 +29,7 @@ from typing import Callable
 import numpy as np
 
 from larynx_sim.models.endoscope_kinematics import EndoscopeKinematics
+from larynx_sim.models.instrument_choice import instrument_body
 from larynx_sim.models.instrument_kinematics import InstrumentChain
 from larynx_sim.models.tissue_volume import TissueVolume
 from larynx_sim.sim.configuration import HULL_TOLERANCE
@@ -103,7 +104,7 @@ class Validity:
         anatomy = built.anatomy
         endoscope = EndoscopeKinematics(base_pose(anatomy.entry_point, anatomy.entry_point + anatomy.entry_direction,
                                                   d.endoscope), d.endoscope)
-        steerable = d.instrument == "steerable"
+        steerable = instrument_body(d.instrument) == "steerable"  # an angled fiber is the traditional body
         instrument = InstrumentChain(d.design, steerable=steerable)
         radius = d.design.sheath.outer_radius if steerable else d.design.traditional.diameter / 2.0
         data = built.new_data()

@@ -45,8 +45,7 @@ def test_the_command_line_offers_every_benchmark():
 
 def test_physics_sweep_stays_finite_and_counts_what_it_sees(phantom_scenes):
     """A small version of `bench --only physics`: every step counted, no NaN, no MuJoCo
-    warning. Depth is not pinned: the contacts still let the tip 1-2 mm into the hulls
-    (the bench figure; issue 12's 0.2 mm is open)."""
+    warning (the depth is pinned in tests/test_physics_contacts.py)."""
     from larynx_sim.sim.bench import physics_contact_sweep
 
     sweep = physics_contact_sweep(phantom_scenes["steerable"], targets=40, hold_steps=5)

@@ -142,7 +142,7 @@ def test_coverage_writes_every_output_and_repeats_itself(capsys, tmp_path, phant
         assert entry == {"written": True} or entry["reason"].startswith("offscreen rendering is unavailable")
     names = sorted(p.name for p in (tmp_path / "a").iterdir())
     assert names == sorted([RUN_MARKER, "coverage.csv", "coverage.json", "phantom-1_steerable.ply",
-                            "phantom-1_traditional.ply", "summary.csv",
+                            "phantom-1_traditional.ply", "report.html", "summary.csv",
                             *(name for name, entry in pictures.items() if entry["written"])])
     assert doc["versions"]["mujoco"] == mujoco.__version__ and doc["parameters"]["protocol"] == "paper"
     first = doc["runs"][0]
@@ -204,7 +204,8 @@ def test_a_second_coverage_run_replaces_the_folder_whole(capsys, tmp_path, monke
     code, stdout, err = run(capsys, *SMALL, "--seed", "2", "--out", str(out))
     assert code == 0 and "steerable" in stdout
     assert sorted(p.name for p in out.iterdir()) == [RUN_MARKER, "coverage.csv", "coverage.json",
-                                                    "phantom-1_steerable.ply", "summary.csv"]  # no old PNG
+                                                    "phantom-1_steerable.ply", "report.html",
+                                                    "summary.csv"]  # no old PNG
     doc = json.loads((out / "coverage.json").read_text())
     assert [r["seed"] for r in doc["runs"]] == [2] and doc["parameters"]["seeds"] == [2]
     assert doc["pictures"] == {"phantom-1_steerable.png": {

@@ -92,13 +92,16 @@ def test_rate_limits_hold_at_every_step(scene):
     reach = controller.rates * controller.dt
     ids = [scene.model.actuator(name).id for name in ("endoscope/curvature", "endoscope/roll", "endoscope/advance",
                                                      "instrument/tendon", "instrument/roll", "instrument/advance")]
+    lead = np.zeros(6)
+    lead[3] = controller.tendon_lead  # the tendon's ctrl leads its setpoint by kv / kp x its speed
     previous_setpoint, previous_ctrl = controller.setpoint.copy(), data.ctrl[ids].copy()
     expected_steps = int(np.ceil(np.max(np.abs(target - previous_setpoint) / reach)))
     for _ in range(expected_steps - 1):
         controller.update(data)
         assert np.all(np.abs(controller.setpoint - previous_setpoint) <= reach * (1 + 1e-9))
-        assert np.all(np.abs(data.ctrl[ids] - previous_ctrl) <= reach * (1 + 1e-9))
-        previous_setpoint, previous_ctrl = controller.setpoint.copy(), data.ctrl[ids].copy()
+        ctrl = data.ctrl[ids] - lead * (controller.setpoint - previous_setpoint) / controller.dt
+        assert np.all(np.abs(ctrl - previous_ctrl) <= reach * (1 + 1e-9))
+        previous_setpoint, previous_ctrl = controller.setpoint.copy(), ctrl
         mujoco.mj_step(scene.model, data)
     assert not controller.at_target  # the slowest joint (fiber advance, 3.2 mm/s) is still on its way
     controller.step(data, 1)

@@ -39,3 +39,12 @@ def test_seeds_give_mean_and_sample_standard_deviation():
     assert whole["laser_cm2_mean"] == pytest.approx(4.0) and ventricles["strict_cm2_mean"] == pytest.approx(1.0)
     assert "3.00 +- 2.65" in coverage_table(summary)
     assert summary_csv_rows(summary)[0]["seeds"] == "0;1;2" and summary_csv_rows(summary)[0]["region"] == ""
+
+
+def test_angled_fibers_sit_between_traditional_and_steerable_and_keep_the_ratio():
+    records = [_record("phantom-1", f, a, {}) for f, a in
+               (("steerable", 9.0), ("angled:45", 6.0), ("traditional", 4.0), ("angled:15", 5.0))]
+    header, _, total = coverage_table(summarize(records)).splitlines()[1:]
+    assert header.split()[3:7] == ["traditional_cm2", "angled:15_cm2", "angled:45_cm2", "steerable_cm2"]
+    assert header.split()[-1] == "steerable/traditional"
+    assert total.split()[1:5] == ["4.00", "5.00", "6.00", "9.00"] and total.split()[-1] == "2.25x"

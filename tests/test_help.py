@@ -29,6 +29,8 @@ MAIN_FLAGS = {
     "teleop": ["--anatomy", "--fiber", "--print-keys"],
     "sweep": ["--out", "--scheduler", "--workers", "--resume", "--json"],
     "optimize": ["--trials", "--seed", "--out", "--scheduler", "--workers", "--json"],
+    "reach": ["--target-mm", "--region", "--faces", "--instrument", "--configs", "--out", "--json"],
+    "report": ["--max-faces"],
 }
 
 

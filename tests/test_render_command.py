@@ -133,6 +133,22 @@ def test_coverage_folder_is_drawn_green(gl, short, tmp_path, capsys):
     assert _green_pixels(images["plain"]) < 20 and _green_pixels(images["green"]) > 2000
 
 
+def test_angled_fiber_renders_its_beam_and_its_coverage_map(gl, short, tmp_path, capsys):
+    """--fiber angled:30 builds the traditional fiber's scene, finds the coverage
+    command's phantom-1_angled30.ply in a folder and draws its beam."""
+    scored = gl["traditional"].anatomy.scored
+    folder = tmp_path / "coverage"
+    covered = np.ones(len(scored.faces), dtype=bool)
+    write_coverage_ply(folder / "phantom-1_angled30.ply", scored, covered.astype(int), covered)
+    path = tmp_path / "angled.png"
+    assert main(["render", "--fiber", "angled:30", "--trajectory", str(short), "--camera", "external",
+                 "--still", str(path), "--coverage", str(folder), "--quiet", *SIZE]) == 0
+    assert "angled:30, external camera" in capsys.readouterr().out
+    image = _read_png(path).astype(int)
+    assert _green_pixels(image) > 2000
+    assert int((image[..., 2] - image[..., 0] > 90).sum()) > 20  # the blue beam cone
+
+
 def test_ply_reader_reads_what_the_coverage_command_writes(tmp_path):
     mesh = TriangleMesh(vertices=np.eye(3) * 1e-3, faces=np.array([[0, 1, 2]] * 5))
     covered = np.array([True, False, True, True, False])
@@ -178,6 +194,15 @@ def test_unknown_camera_is_refused_by_argparse(tmp_path, capsys):
     with pytest.raises(SystemExit) as exc:
         main(["render", "--camera", "side", "--out", str(tmp_path / "x.mp4")])
     assert exc.value.code == 2 and "invalid choice" in capsys.readouterr().err
+    assert not list(tmp_path.iterdir())
+
+
+@pytest.mark.parametrize("fiber, words", [("angled:95", "in (0, 90]"), ("bent", "is not allowed")])
+def test_bad_fiber_is_refused_by_argparse(tmp_path, capsys, fiber, words):
+    with pytest.raises(SystemExit) as exc:
+        main(["render", "--fiber", fiber, "--still", str(tmp_path / "x.png")])
+    err = capsys.readouterr().err
+    assert exc.value.code == 2 and words in err and err.count("\n") == 1
     assert not list(tmp_path.iterdir())
 
 

@@ -173,7 +173,7 @@ BAD = [
     ("[study]\nseeds = [1, 1]\n", "seeds lists 1 twice"),
     ("[study]\nseeds = [-1]\n", "seeds: -1 is not allowed"),
     ("[study]\nseeds = []\n", "seeds = []"),
-    ("[study]\nfibers = ['laser']\n", "fibers: 'laser' is not allowed: one of traditional, steerable"),
+    ("[study]\nfibers = ['laser']\n", "fibers: 'laser' is not allowed: must be steerable, traditional"),
     ("[study]\nfibers = []\n", "fibers = []"),
     ("[study]\nanatomies = ['no-such-folder']\n", "anatomies: 'no-such-folder' is not allowed"),
     ("[study]\nanatomies = []\n", "anatomies = []"),

@@ -3,6 +3,7 @@ side-on stills of the sheath alone.
 
     larynx-sim render --camera external --out scan.mp4            # phantom-1, phantom-scan
     larynx-sim render --trajectory moves.csv --still end.png       # the trajectory's last instant
+    larynx-sim render --fiber angled:30 --still side.png           # a side-firing fiber's beam and spot
     larynx-sim render --sheath-only --dl-mm 0.8 --still sheath.png # prints its mm per pixel
 
 Scene mode plays the trajectory (sim.trajectory.play) with the rate-limited controller and
@@ -25,7 +26,14 @@ import numpy as np
 from larynx_sim.analysis.coverage_map import read_coverage_ply
 from larynx_sim.models.atomic_files import check_output_file
 from larynx_sim.models.errors import InputFileError, ParameterError
-from larynx_sim.sim.cli_options import add_anatomy_options, add_calibration_option, add_design_option, scene_description
+from larynx_sim.models.instrument_choice import INSTRUMENT_HELP, parse_instrument
+from larynx_sim.sim.cli_options import (
+    add_anatomy_options,
+    add_calibration_option,
+    add_design_option,
+    instrument_argument,
+    scene_description,
+)
 
 DEFAULT_ANATOMY, DEFAULT_TRAJECTORY = "phantom-1", "phantom-scan"
 DEFAULT_CAMERA, DEFAULT_FIBER = "endoscope", "steerable"
@@ -37,11 +45,12 @@ _SCENE_FLAGS = (("anatomy", "--anatomy"), ("units", "--units"), ("entry_mm", "--
                 ("out", "--out"), ("fps", "--fps"), ("time_s", "--time-s"), ("fiber", "--fiber"),
                 ("no_beam", "--no-beam"), ("coverage", "--coverage"))
 def coverage_mask(source: str, anatomy_name: str, fiber: str, n_faces: int) -> tuple[np.ndarray, Path]:
-    """The covered faces of `source` (a coverage output folder, whose `<anatomy>_<fiber>.ply`
-    is taken, or a PLY file) and the file read; refused unless it has n_faces faces."""
+    """The covered faces of `source` (a coverage output folder, whose `<anatomy>_<fiber
+    slug>.ply` is taken, e.g. phantom-1_angled30.ply, or a PLY file) and the file read;
+    refused unless it has n_faces faces."""
     path = Path(source)
     if path.is_dir():
-        path = path / f"{anatomy_name}_{fiber}.ply"
+        path = path / f"{anatomy_name}_{parse_instrument(fiber).slug}.ply"
         if not path.is_file():
             found = ", ".join(sorted(p.name for p in Path(source).glob("*.ply"))) or "none"
             raise InputFileError(f"--coverage folder {source!r} has no {path.name} for {anatomy_name} with the "
@@ -141,8 +150,9 @@ def _render_scene(args: argparse.Namespace, design, calibration) -> int:
         anatomy = load_scene_anatomy(description)
         covered, _ = coverage_mask(args.coverage, anatomy.name, fiber, len(anatomy.scored.faces))
     built = build(description)
-    where = f"{trajectory.name}, {camera} camera, mujoco {mujoco.__version__}"
-    with SceneRenderer(built, width, height, camera=camera, beam=not args.no_beam, coverage=covered) as renderer:
+    where = f"{trajectory.name}, {fiber}, {camera} camera, mujoco {mujoco.__version__}"
+    with SceneRenderer(built, width, height, camera=camera, beam=not args.no_beam, coverage=covered,
+                       beam_axis=parse_instrument(fiber).beam_axis) as renderer:
         if args.still is not None:
             return _write_still(args, built, trajectory, time_s, calibration, renderer, where)
         bar = _progress(args, len(frame_times(trajectory, fps)), "render", "frame")
@@ -212,8 +222,8 @@ def register(subparsers) -> None:
                                              f"--sheath-only {SHEATH_SIZE[0]})")
     p.add_argument("--height", type=int, help=f"picture height [px] (default {SCENE_SIZE[1]}; "
                                               f"--sheath-only {SHEATH_SIZE[1]})")
-    p.add_argument("--fiber", choices=["steerable", "traditional"],
-                   help=f"instrument in the working channel (default {DEFAULT_FIBER})")
+    p.add_argument("--fiber", type=instrument_argument, metavar="FIBER",
+                   help=f"instrument in the working channel: {INSTRUMENT_HELP} (default {DEFAULT_FIBER})")
     add_calibration_option(p)
     add_design_option(p)
     p.add_argument("--no-beam", action="store_true", help="do not draw the laser beam and spot")

@@ -88,6 +88,10 @@ def cmd_sweep(args: argparse.Namespace) -> int:
                            resume=args.resume, on_progress=bar)
     finally:
         bar.close()
+    if not args.no_report:
+        from larynx_sim.sim.report import write_report
+
+        write_report(result.out)
     if args.json:
         print_json(result.document)
         return 0
@@ -95,7 +99,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     print(sweep_table(result.document))
     print(f"\n{result.computed} jobs computed, {result.reused} reused; * on the Pareto front "
           f"(cost: {result.document['mechanical_cost']})")
-    print(f"wrote {result.out}/ (sweep.json, sweep.csv, {len(result.document['plots'])} plots, jobs/)")
+    report = "" if args.no_report else ", report.html (open it in a browser) with designs/*.toml"
+    print(f"wrote {result.out}/ (sweep.json, sweep.csv, {len(result.document['plots'])} plots, jobs/{report})")
     return 0
 
 
@@ -115,4 +120,6 @@ def register(subparsers) -> None:
                    help="reuse the finished jobs in DIR/jobs/ of an earlier (or interrupted) sweep into DIR")
     p.add_argument("--json", action="store_true", help="print sweep.json instead of the table")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--no-report", action="store_true",
+                   help="do not write DIR/report.html, the design-review page (`larynx-sim report DIR` writes it)")
     p.set_defaults(handler=cmd_sweep)

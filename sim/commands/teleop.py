@@ -24,6 +24,7 @@ from larynx_sim.sim.cli_options import (
     add_anatomy_options,
     add_calibration_option,
     add_design_option,
+    add_fiber_option,
     format_configuration,
     scene_description,
 )
@@ -95,8 +96,7 @@ def register(subparsers) -> None:
                     "each degree of freedom like the paper's bench-top control panel, under the rate "
                     "limits of the actuation unit. Needs a display; --print-keys works without one.")
     add_anatomy_options(p)
-    p.add_argument("--fiber", choices=["steerable", "traditional"], default="steerable",
-                   help="instrument in the working channel (default steerable)")
+    add_fiber_option(p)
     add_calibration_option(p)
     add_design_option(p)
     p.add_argument("--print-keys", action="store_true", help="print the key map and exit (no display needed)")
@@ -144,7 +144,8 @@ def _run_viewer(mujoco, built, controller) -> None:
                 print("target: " + format_configuration(controller.target), flush=True)
 
     frame = 1.0 / 60.0
-    with mujoco.viewer.launch_passive(built.model, data, key_callback=on_key) as viewer:
+    # The controller's model: the one it steps (its instrument contact margin, sim.controller).
+    with mujoco.viewer.launch_passive(controller.model, data, key_callback=on_key) as viewer:
         wall_start, sim_start = time.perf_counter(), data.time
         while viewer.is_running():
             behind = (time.perf_counter() - wall_start) - (data.time - sim_start)

@@ -1,0 +1,182 @@
+"""The HTML of the design-review page: a self-contained file that opens from disk with
+no network. plotly.js is inlined once in the head; each figure is a div with a fixed id
+(so the same results give the same bytes); tables carry their exact values in
+`data-value` for sorting and checking. The only hand-written JavaScript is the glue
+below: sorting a table by a header click, switching the tissue map's run, and a sweep
+plot's point click jumping to its design's row."""
+
+from __future__ import annotations
+
+import base64
+from collections.abc import Sequence
+from dataclasses import dataclass
+import html
+import json
+
+import numpy as np
+import plotly.io as pio
+from plotly.offline import get_plotlyjs
+
+PLOT_CONFIG = {"displaylogo": False, "responsive": True}
+TISSUE_MAP_ID = "tissue-map"
+
+_STYLE = """
+body { font-family: system-ui, sans-serif; margin: 1.5em auto; max-width: 1200px; padding: 0 1em; color: #222; }
+h1 { font-size: 1.5em; } h2 { font-size: 1.2em; margin-top: 2em; border-bottom: 1px solid #ccc; }
+table { border-collapse: collapse; font-size: 0.85em; margin: 0.5em 0; }
+th, td { border: 1px solid #ddd; padding: 3px 7px; text-align: right; }
+td.text, th.text { text-align: left; white-space: nowrap; }
+table.sortable th { cursor: pointer; background: #f3f3f3; }
+th[data-order=asc]::after { content: " \\25b2"; } th[data-order=desc]::after { content: " \\25bc"; }
+tr:target { background: #fff3b0; }
+.note { color: #666; font-size: 0.9em; }
+.runs button { margin: 2px; padding: 4px 9px; border: 1px solid #888; background: #fff; border-radius: 3px; }
+.runs button.active { background: #2a6; color: #fff; }
+.gallery figure { display: inline-block; margin: 4px; vertical-align: top; }
+.gallery img, .gallery video { max-width: 380px; border: 1px solid #ccc; }
+.gallery figcaption { font-size: 0.8em; color: #555; }
+div.wide { overflow-x: auto; }
+pre { white-space: pre-wrap; background: #f7f7f7; padding: 0.6em; font-size: 0.85em; overflow-x: auto; }
+footer { margin-top: 3em; font-size: 0.85em; color: #555; }
+"""
+
+_GLUE = """
+function larynxSort(th) {
+  const body = th.closest('table').tBodies[0], col = th.cellIndex, asc = th.dataset.order !== 'asc';
+  th.closest('tr').querySelectorAll('th').forEach(h => delete h.dataset.order);
+  th.dataset.order = asc ? 'asc' : 'desc';
+  const rows = Array.from(body.rows), num = v => (v === '' ? NaN : Number(v));
+  rows.sort((a, b) => {
+    const x = a.cells[col].dataset.value, y = b.cells[col].dataset.value, nx = num(x), ny = num(y);
+    const c = (isNaN(nx) || isNaN(ny)) ? x.localeCompare(y) : nx - ny;
+    return asc ? c : -c;
+  });
+  rows.forEach(r => body.appendChild(r));
+}
+function larynxShowRun(button) {
+  const div = document.getElementById('tissue-map'), run = JSON.parse(button.dataset.run);
+  const bytes = s => Uint8Array.from(atob(s), c => c.charCodeAt(0)), u32 = s => new Uint32Array(bytes(s).buffer);
+  const visible = Array.from({length: 3 * run.anatomies}, (_, t) => Math.floor(t / 3) === run.anatomy);
+  Plotly.restyle(div, {i: [u32(run.i)], j: [u32(run.j)], k: [u32(run.k)], intensity: [bytes(run.states)]},
+                 [3 * run.anatomy + 1]);
+  Plotly.restyle(div, {visible: visible});
+  button.parentNode.querySelectorAll('button').forEach(b => b.classList.toggle('active', b === button));
+}
+function larynxLinkPoints(divId, anchors) {
+  document.getElementById(divId).on('plotly_click', e => {
+    const id = anchors[e.points[0].customdata];
+    if (id) { location.hash = id; }
+  });
+}
+"""
+
+
+@dataclass(frozen=True)
+class Cell:
+    """A table cell: the text shown and the exact value sorted on and checked."""
+
+    text: str
+    value: object = None
+    link: str | None = None
+
+    def html(self) -> str:
+        value = self.text if self.value is None else self.value
+        numeric = isinstance(value, (int, float)) and not isinstance(value, bool)
+        body = html.escape(self.text)
+        if self.link:
+            body = f'<a href="{html.escape(self.link)}">{body}</a>'
+        kind = "" if numeric else ' class="text"'
+        return f'<td{kind} data-value="{html.escape(str(value))}">{body}</td>'
+
+
+def table(headers: Sequence[str], rows: Sequence[Sequence[Cell]], table_id: str,
+          row_ids: Sequence[str] | None = None, sortable: bool = True) -> str:
+    """An HTML table; sortable by a header click (the cells' values, numbers as numbers)."""
+    click = ' onclick="larynxSort(this)"' if sortable else ""
+    head = "".join(f"<th{click}>{html.escape(h)}</th>" for h in headers)
+    body = []
+    for index, row in enumerate(rows):
+        row_id = f' id="{html.escape(row_ids[index])}"' if row_ids else ""
+        body.append(f"<tr{row_id}>" + "".join(cell.html() for cell in row) + "</tr>")
+    kind = ' class="sortable"' if sortable else ""
+    return (f'<div class="wide"><table id="{html.escape(table_id)}"{kind}><thead><tr>{head}</tr></thead>'
+            f'<tbody>{"".join(body)}</tbody></table></div>')
+
+
+def figure(fig, div_id: str) -> str:
+    """A plotly figure as a div with a fixed id (plotly.js comes once, from the head)."""
+    return pio.to_html(fig, full_html=False, include_plotlyjs=False, div_id=div_id, config=PLOT_CONFIG,
+                       validate=False)
+
+
+def note(text: str) -> str:
+    return f'<p class="note">{html.escape(text)}</p>'
+
+
+def _b64(array: np.ndarray) -> str:
+    return base64.b64encode(np.ascontiguousarray(array).tobytes()).decode()
+
+
+def run_buttons(labels: Sequence[str], traces: Sequence[int], reached: Sequence[tuple[np.ndarray, np.ndarray]],
+                anatomies: int) -> str:
+    """One button per run of the tissue map (the first active). A click shows the run's
+    anatomy (traces 3a .. 3a + 2 of the figure) and puts the run's reached faces (n, 3)
+    and their states (n,) in its reached trace (little-endian uint32 and uint8, base64)."""
+    buttons = []
+    for index, (label, trace, (faces, states)) in enumerate(zip(labels, traces, reached)):
+        faces = np.asarray(faces, dtype="<u4").reshape(-1, 3)
+        data = {"anatomy": trace, "anatomies": anatomies, "i": _b64(faces[:, 0]), "j": _b64(faces[:, 1]),
+                "k": _b64(faces[:, 2]), "states": _b64(np.asarray(states, dtype=np.uint8))}
+        active = ' class="active"' if index == 0 else ""
+        buttons.append(f"<button{active} data-run='{html.escape(json.dumps(data), quote=True)}' "
+                       f'onclick="larynxShowRun(this)">{html.escape(label)}</button>')
+    return f'<div class="runs" id="tissue-map-runs">{"".join(buttons)}</div>'
+
+
+def link_points(div_id: str, anchors: dict[str, str]) -> str:
+    """The script that makes a click on a point of `div_id` jump to its design's row."""
+    return f"<script>larynxLinkPoints({json.dumps(div_id)}, {json.dumps(anchors, sort_keys=True)});</script>"
+
+
+def media(items: Sequence[tuple[str, str, str | None]]) -> str:
+    """Videos and stills beside the page: (relative path, 'video' or 'image', a note or
+    None), each shown inline with its path."""
+    parts = []
+    for path, kind, remark in items:
+        src = html.escape(path)
+        element = (f'<video controls preload="metadata" src="{src}"></video>' if kind == "video"
+                   else f'<img src="{src}" alt="{src}">')
+        caption = html.escape(path) + (f" ({html.escape(remark)})" if remark else "")
+        parts.append(f'<figure>{element}<figcaption>{caption}</figcaption></figure>')
+    return f'<div class="gallery">{"".join(parts)}</div>'
+
+
+def section(title: str, *parts: str, section_id: str | None = None) -> str:
+    anchor = f' id="{html.escape(section_id)}"' if section_id else ""
+    return f"<section{anchor}><h2>{html.escape(title)}</h2>{''.join(parts)}</section>"
+
+
+def pre(text: str) -> str:
+    return f"<pre>{html.escape(text)}</pre>"
+
+
+def footer(parameters: dict, versions: dict) -> str:
+    """Parameters, versions and the git revision (with its dirty flag) at the foot."""
+    revision = versions.get("git_revision")
+    if revision:
+        git = f"git {revision.get('commit', '?')}" + (" (dirty: uncommitted changes)" if revision.get("dirty") else "")
+    else:
+        git = "git revision: none (not run from a checkout)"
+    shown = ", ".join(f"{k} {v}" for k, v in versions.items() if k != "git_revision")
+    lines = "\n".join(f"{key}: {json.dumps(value, sort_keys=True)}" for key, value in parameters.items())
+    return (f"<footer><h2>Parameters</h2>{pre(lines)}"
+            f'<p id="versions">versions: {html.escape(shown)}</p><p id="git-revision">{html.escape(git)}</p>'
+            f"</footer>")
+
+
+def page(title: str, subtitle: str, body: Sequence[str]) -> str:
+    """The whole page, plotly.js inline once."""
+    return ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
+            f"<title>{html.escape(title)}</title><style>{_STYLE}</style>"
+            f'<script type="text/javascript">{get_plotlyjs()}</script><script>{_GLUE}</script></head>'
+            f"<body><h1>{html.escape(title)}</h1>{note(subtitle)}{''.join(body)}</body></html>\n")

@@ -3,7 +3,7 @@ no network. plotly.js is inlined once in the head; each figure is a div with a f
 (so the same results give the same bytes); tables carry their exact values in
 `data-value` for sorting and checking. The only hand-written JavaScript is the glue
 below: sorting a table by a header click, switching the tissue map's run, and a sweep
-plot's point click jumping to its design's row."""
+plot's point click (or a table row's "map" link) showing its design's map and row."""
 
 from __future__ import annotations
 
@@ -19,6 +19,7 @@ from plotly.offline import get_plotlyjs
 
 PLOT_CONFIG = {"displaylogo": False, "responsive": True}
 TISSUE_MAP_ID = "tissue-map"
+REPORT_FILE = "report.html"  # DIR/report.html of a results folder
 
 _STYLE = """
 body { font-family: system-ui, sans-serif; margin: 1.5em auto; max-width: 1200px; padding: 0 1em; color: #222; }
@@ -53,19 +54,38 @@ function larynxSort(th) {
   });
   rows.forEach(r => body.appendChild(r));
 }
+const larynxBytes = s => Uint8Array.from(atob(s), c => c.charCodeAt(0));
+function larynxArray(v) {
+  if (!v || v.bdata === undefined) { return v; }
+  const types = {u1: Uint8Array, u2: Uint16Array, u4: Uint32Array, i4: Int32Array};
+  const raw = typeof v.bdata === 'string' ? larynxBytes(v.bdata).buffer : v.bdata;
+  return new types[v.dtype](raw);
+}
 function larynxShowRun(button) {
   const div = document.getElementById('tissue-map'), run = JSON.parse(button.dataset.run);
-  const bytes = s => Uint8Array.from(atob(s), c => c.charCodeAt(0)), u32 = s => new Uint32Array(bytes(s).buffer);
+  const tissue = div.data[3 * run.anatomy], states = larynxBytes(run.states);
+  const all = ['i', 'j', 'k'].map(c => larynxArray(tissue[c]));
+  const keep = [];
+  states.forEach((s, f) => { if (s > 0) { keep.push(f); } });
+  const pick = a => Uint32Array.from(keep, f => a[f]);
   const visible = Array.from({length: 3 * run.anatomies}, (_, t) => Math.floor(t / 3) === run.anatomy);
-  Plotly.restyle(div, {i: [u32(run.i)], j: [u32(run.j)], k: [u32(run.k)], intensity: [bytes(run.states)]},
-                 [3 * run.anatomy + 1]);
+  Plotly.restyle(div, {i: [pick(all[0])], j: [pick(all[1])], k: [pick(all[2])],
+                       intensity: [Uint8Array.from(keep, f => states[f])]}, [3 * run.anatomy + 1]);
   Plotly.restyle(div, {visible: visible});
   button.parentNode.querySelectorAll('button').forEach(b => b.classList.toggle('active', b === button));
 }
-function larynxLinkPoints(divId, anchors) {
+function larynxShowMap(buttonId) {
+  const button = document.getElementById(buttonId);
+  if (!button) { return false; }
+  larynxShowRun(button);
+  document.getElementById('tissue').scrollIntoView();
+  return false;
+}
+function larynxLinkPoints(divId, anchors, maps) {
   document.getElementById(divId).on('plotly_click', e => {
-    const id = anchors[e.points[0].customdata];
+    const design = e.points[0].customdata, id = anchors[design];
     if (id) { location.hash = id; }
+    if (maps && maps[design]) { larynxShowMap(maps[design]); }
   });
 }
 """
@@ -78,12 +98,16 @@ class Cell:
     text: str
     value: object = None
     link: str | None = None
+    map_button: str | None = None  # the link shows this tissue-map button's map (larynxShowMap)
 
     def html(self) -> str:
         value = self.text if self.value is None else self.value
         numeric = isinstance(value, (int, float)) and not isinstance(value, bool)
         body = html.escape(self.text)
-        if self.link:
+        if self.map_button:
+            body = (f'<a href="#tissue" data-map="{html.escape(self.map_button)}" '
+                    f'onclick="return larynxShowMap(this.dataset.map)">{body}</a>')
+        elif self.link:
             body = f'<a href="{html.escape(self.link)}">{body}</a>'
         kind = "" if numeric else ' class="text"'
         return f'<td{kind} data-value="{html.escape(str(value))}">{body}</td>'
@@ -117,25 +141,30 @@ def _b64(array: np.ndarray) -> str:
     return base64.b64encode(np.ascontiguousarray(array).tobytes()).decode()
 
 
-def run_buttons(labels: Sequence[str], traces: Sequence[int], reached: Sequence[tuple[np.ndarray, np.ndarray]],
-                anatomies: int) -> str:
-    """One button per run of the tissue map (the first active). A click shows the run's
-    anatomy (traces 3a .. 3a + 2 of the figure) and puts the run's reached faces (n, 3)
-    and their states (n,) in its reached trace (little-endian uint32 and uint8, base64)."""
+def run_button_id(index: int) -> str:
+    return f"map-{index}"
+
+
+def run_buttons(labels: Sequence[str], traces: Sequence[int], states: Sequence[np.ndarray], anatomies: int) -> str:
+    """One button per run of the tissue map (the first active; ids `run_button_id`). A
+    click shows the run's anatomy (traces 3a .. 3a + 2 of the figure) and puts the faces
+    its states (one uint8 per face of the anatomy's page mesh, base64) mark reached in
+    the reached trace, taking the faces from the anatomy's tissue trace."""
     buttons = []
-    for index, (label, trace, (faces, states)) in enumerate(zip(labels, traces, reached)):
-        faces = np.asarray(faces, dtype="<u4").reshape(-1, 3)
-        data = {"anatomy": trace, "anatomies": anatomies, "i": _b64(faces[:, 0]), "j": _b64(faces[:, 1]),
-                "k": _b64(faces[:, 2]), "states": _b64(np.asarray(states, dtype=np.uint8))}
+    for index, (label, trace, row) in enumerate(zip(labels, traces, states)):
+        data = {"anatomy": trace, "anatomies": anatomies, "states": _b64(np.asarray(row, dtype=np.uint8))}
         active = ' class="active"' if index == 0 else ""
-        buttons.append(f"<button{active} data-run='{html.escape(json.dumps(data), quote=True)}' "
+        buttons.append(f'<button id="{run_button_id(index)}"{active} '
+                       f"data-run='{html.escape(json.dumps(data), quote=True)}' "
                        f'onclick="larynxShowRun(this)">{html.escape(label)}</button>')
     return f'<div class="runs" id="tissue-map-runs">{"".join(buttons)}</div>'
 
 
-def link_points(div_id: str, anchors: dict[str, str]) -> str:
-    """The script that makes a click on a point of `div_id` jump to its design's row."""
-    return f"<script>larynxLinkPoints({json.dumps(div_id)}, {json.dumps(anchors, sort_keys=True)});</script>"
+def link_points(div_id: str, anchors: dict[str, str], maps: dict[str, str] | None = None) -> str:
+    """The script that makes a click on a point of `div_id` jump to its design's row
+    and, where `maps` names a tissue-map button for the design, show that map."""
+    return (f"<script>larynxLinkPoints({json.dumps(div_id)}, {json.dumps(anchors, sort_keys=True)}, "
+            f"{json.dumps(maps or {}, sort_keys=True)});</script>")
 
 
 def media(items: Sequence[tuple[str, str, str | None]]) -> str:

@@ -49,8 +49,8 @@ def tissue_map_section(maps: TissueMaps | None, missing: str | None = None) -> s
         return page.section("Tissue map (3D)", page.note(missing or "no coverage map (.ply) in this folder"),
                             section_id="tissue")
     fig = figures.tissue_map_figure(maps.meshes, maps.names, maps.poses, maps.pose_name)
-    reached = [maps.meshes[r.anatomy].reached(r.row) for r in maps.runs]
-    buttons = page.run_buttons([r.label for r in maps.runs], [r.anatomy for r in maps.runs], reached,
+    states = [maps.meshes[r.anatomy].states[r.row] for r in maps.runs]
+    buttons = page.run_buttons([r.label for r in maps.runs], [r.anatomy for r in maps.runs], states,
                                len(maps.names))
     legend = page.note("Drag to rotate, scroll to zoom. Green: reached and seen (covered under the protocol); "
                        "amber: reached by the laser only; pink: unreached. Blue: the endoscope's entry pose "
@@ -107,15 +107,17 @@ def design_anchor(index: int) -> str:
     return f"design-{index}"
 
 
-def sweep_table(document: dict, toml_links: dict[str, str], job_links: dict[str, list[tuple[str, str]]]) -> str:
+def sweep_table(document: dict, toml_links: dict[str, str], job_links: dict[str, list[tuple[str, str]]],
+                map_links: dict[str, str] | None = None) -> str:
     """A row per design: feasibility, each fiber's mean and std of the objective (over
     anatomies and seeds; * on the Pareto front), the mechanical cost, the swept values,
-    and links to its design TOML and its runs' records."""
+    links to its design TOML and its runs' records, and a link that shows its map
+    (`map_links`: label -> tissue-map button; "no map" where it has none)."""
     fibers = list(document["per_design"])
     keys = document["study"]["swept_keys"]
     cost_key = document["mechanical_cost"]
     headers = (["design", "feasible"] + keys + [f"{f} mean" for f in fibers] + [f"{f} std" for f in fibers]
-               + ["Pareto front", cost_key, "design TOML", "runs"])
+               + ["Pareto front", cost_key, "design TOML", "runs", "map"])
     rows, ids = [], []
     for index, design in enumerate(document["designs"]):
         label = design["label"]
@@ -130,37 +132,46 @@ def sweep_table(document: dict, toml_links: dict[str, str], job_links: dict[str,
         row += [_area(points[f]["std"]) if points[f] else Cell("-", "") for f in fibers]
         row += [Cell(", ".join(front) or "-"), Cell("-", "") if cost is None else Cell(f"{cost:.3g}", cost),
                 Cell("TOML", label, toml_links.get(label)),
-                Cell(f"{len(runs)} run records" if runs else "-", len(runs), runs[0][1] if runs else None)]
+                Cell(f"{len(runs)} run records" if runs else "-", len(runs), runs[0][1] if runs else None),
+                Cell("map", label, map_button=(map_links or {})[label]) if label in (map_links or {})
+                else Cell("no map" if design["simulated"] else "-", "")]
         rows.append(row)
         ids.append(design_anchor(index))
     return page.table(headers, rows, "sweep-table", row_ids=ids)
 
 
 def sweep_body(document: dict, toml_links: dict[str, str], job_links: dict[str, list[tuple[str, str]]],
-               media: Sequence) -> list:
-    """The sections of a sweep folder's page."""
+               media: Sequence, maps: TissueMaps | None = None, map_missing: str | None = None,
+               design_runs: dict[str, int] | None = None) -> list:
+    """The sections of a sweep folder's page; `maps`: a run per design, anatomy and
+    fiber (its first seed); `design_runs`: design label -> index of its first run in
+    `maps.runs`, the map its point and row link show."""
     study = document["study"]
     anchors = {d["label"]: design_anchor(i) for i, d in enumerate(document["designs"])}
+    map_links = {label: page.run_button_id(index) for label, index in (design_runs or {}).items()}
     infeasible = [(d["label"], r) for d in document["designs"] for r in d["feasibility"].get("reasons") or []]
     intro = page.note(f"study {study['name']}: {len(document['designs'])} designs on {', '.join(study['anatomies'])}, "
                       f"fibers {', '.join(study['fibers'])}, protocol {study['protocol']}, {study['configs']} "
                       f"configurations x {study['rays_per_config']} rays, seeds "
                       f"{', '.join(map(str, study['seeds']))}; objective {document['objective']} (mean and std over "
-                      f"anatomies and seeds). Click a header to sort, a plotted point to go to its design. A sweep "
-                      f"keeps no per-face maps: `larynx-sim coverage --design <its TOML>` draws one.")
-    body = [page.section("Designs", intro, sweep_table(document, toml_links, job_links), section_id="designs")]
+                      f"anatomies and seeds). Click a header to sort, a plotted point or a row's \"map\" to see its "
+                      f"design's tissue map (its first seed) and row.")
+    body = [page.section("Designs", intro, sweep_table(document, toml_links, job_links, map_links),
+                         section_id="designs")]
     if infeasible:
         body.append(page.section("Not simulated", page.pre("\n".join(f"{label}: {reason}"
                                                                       for label, reason in infeasible))))
     plots = []
     for number, key in enumerate(study["swept_keys"]):
         div = f"parameter-{number}"
-        plots += [page.figure(figures.sweep_parameter_figure(document, key), div), page.link_points(div, anchors)]
+        plots += [page.figure(figures.sweep_parameter_figure(document, key), div),
+                  page.link_points(div, anchors, map_links)]
     body.append(page.section("Coverage against each swept parameter", *plots, section_id="parameters"))
     body.append(page.section("Pareto front", page.figure(figures.pareto_figure(document), "pareto-plot"),
-                             page.link_points("pareto-plot", anchors),
+                             page.link_points("pareto-plot", anchors, map_links),
                              page.note(f"mean {document['objective']} against {document['mechanical_cost']}; "
                                        f"grey: dominated designs"), section_id="pareto"))
+    body.append(tissue_map_section(maps, map_missing))
     if media:
         body.append(page.section("Videos and pictures", page.media(media), section_id="media"))
     body.append(page.footer({**document.get("parameters", {}), "study": study}, document.get("versions", {})))

@@ -36,14 +36,6 @@ class Instrument:
         return np.array([math.sin(self.beam_offset), 0.0, math.cos(self.beam_offset)])
 
     @property
-    def beam_rotation(self) -> np.ndarray:
-        """(3, 3) rotation of the tip frame onto the beam frame (a turn by beam_offset
-        about the tip's y): its z column is beam_axis, so `tip_rotation @ beam_rotation`
-        is the beam's frame in the world."""
-        c, s = math.cos(self.beam_offset), math.sin(self.beam_offset)
-        return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
-
-    @property
     def slug(self) -> str:
         """File-name safe name: "steerable", "traditional", "angled30", "angled22.5"."""
         return self.name.replace(":", "")
@@ -57,6 +49,33 @@ class Instrument:
     def offset_deg(self) -> float:
         """beam_offset in degrees (for tables and sorting)."""
         return math.degrees(self.beam_offset)
+
+
+def check_beam_axis(beam_axis) -> np.ndarray:
+    """The beam axis as a (3,) float array, as given; ParameterError unless it is a finite
+    unit vector (to 1e-6)."""
+    try:
+        axis = np.asarray(beam_axis, dtype=float)
+    except (TypeError, ValueError):
+        axis = np.full(1, math.nan)
+    norm = float(np.linalg.norm(axis)) if axis.shape == (3,) else math.nan
+    if not (math.isfinite(norm) and abs(norm - 1.0) <= 1e-6):
+        raise ParameterError(f"beam_axis {np.asarray(beam_axis).tolist()!r} is not allowed: must be a finite "
+                             "(3,) unit vector in the fiber tip's frame")
+    return axis
+
+
+def axis_rotation(axis) -> np.ndarray:
+    """(3, 3) minimal rotation taking +z onto the unit vector `axis` (Rodrigues); for
+    [sin a, 0, cos a] it is the turn by a about y, so `tip_rotation @ axis_rotation(beam_axis)`
+    is the beam's frame in the world. ParameterError on a bad axis (check_beam_axis)."""
+    axis = check_beam_axis(axis)
+    v = np.cross([0.0, 0.0, 1.0], axis)
+    c = float(axis[2])
+    if c <= -1.0 + 1e-12:
+        return np.diag([1.0, -1.0, -1.0])  # half turn about x
+    vx = np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+    return np.eye(3) + vx + vx @ vx / (1.0 + c)
 
 
 STEERABLE = Instrument("steerable", "steerable")
@@ -97,6 +116,13 @@ def parse_instrument(text: str | Instrument) -> Instrument:
                                  "(allowed: angled:DEG with 0 < DEG <= 90)") from None
         return angled(deg, str(text))
     raise ParameterError(f"--fiber {text!r} is not allowed: must be {INSTRUMENT_HELP}")
+
+
+def run_stem(anatomy: str, fiber: str | Instrument, seed: int | None, several_seeds: bool) -> str:
+    """File stem of a coverage run's .ply and .png (sim.coverage_outputs):
+    anatomy_<fiber slug> ("phantom-1_angled30" for angled:30), with _seed<N> where the
+    batch has several seeds."""
+    return f"{anatomy}_{parse_instrument(fiber).slug}" + (f"_seed{seed}" if several_seeds else "")
 
 
 def instrument_body(instrument: str | Instrument) -> str:

@@ -8,19 +8,24 @@ instrument's collision geoms therefore carry their own parameters, which win ove
 tissue's through a higher geom priority (the endoscope-tissue contacts keep MuJoCo's):
 - solref (2 dt, 1): the time constant is the smallest MuJoCo allows (two timesteps),
   critically damped; it follows the timestep the scene is built for.
-- solimp (0.99, 0.999, 0.2 mm): impedance near 1 over the first 0.2 mm, so little of
-  the push leaks through the soft constraint (leak ~ (1 - d) / d of the push).
-- margin 0.5 mm, physics only: the contact is in the solver before the geoms touch, so
+- solimp: MuJoCo's default (0.9, 0.95, 1 mm). Stiffer impedance (0.99-0.999 over
+  0.2 mm) keeps no more out of the wall here, and a tip resting on the wall then crept
+  along it for seconds (settle 3-6 s after a tendon step, against 0.07-0.27 s before).
+- margin 0.4 mm, physics only: the contact is in the solver before the geoms touch, so
   a link arriving fast (the tip moves up to ~0.9 mm in one step when the tendon is at
   its force limit) is stopped before it goes in, and a link resting on the wall never
   loses its contact for a step (it would spring in by its elastic preload). It is
   applied by sim.controller to its physics copy of the model, not here: the kinematic
   collision checks of the coverage protocols count every contact MuJoCo reports.
+- noslip (10 iterations), physics copy only: friction that holds, so a tip pressed on
+  the wall stops instead of sliding slowly to rest.
 Measured over 2,000 random targets x 20 steps (sim.bench.physics_contact_sweep), with the
-sheath's in-scene tuning (models.sheath_spec): a 0.2 mm margin left 0.25 mm of overlap,
-0.3 mm left 0.22 mm, 0.5 mm left none on phantom-1, larynx3_c1 and larynx2_c2; a link
-leaning on the wall then rests a median 0.48 mm off its hull. MuJoCo's speculative
-contacts would allow a 0.3 mm margin (0.09 mm deepest) at three times the step time.
+sheath's in-scene tuning (models.sheath_spec): deepest overlap 0.000 mm on phantom-1,
+larynx2_c2, larynx5_c1 and larynx3_c1, 0.167 mm on TCGA-BA-4077; a 0.3 mm margin left
+0.22-0.42 mm on larynx2_c2 and TCGA-BA-4077. Settle after a tendon or roll step with the
+tip on phantom-1's wall: 71, 360 and 339 steps (tendon 0 to 0.85 and 1.70 mm, roll 90
+deg), against 70, 146 and 268 before these contacts (when the tip sank into the hull)
+and 3,013, 5,932 and 4,475 with the stiff impedance and no noslip.
 """
 
 from dataclasses import dataclass
@@ -76,8 +81,9 @@ def add_default_classes(spec: mujoco.MjSpec) -> DefaultClasses:
 
 # Instrument-tissue contact parameters (module docstring).
 CONTACT_TIMECONST_STEPS = 2.0  # solref time constant in timesteps: MuJoCo's smallest safe value
-CONTACT_SOLIMP = (0.99, 0.999, 0.2e-3, 0.5, 2.0)  # dmin, dmax, width [m], midpoint, power
-CONTACT_MARGIN = 0.5e-3  # [m]
+CONTACT_SOLIMP = (0.9, 0.95, 1e-3, 0.5, 2.0)  # dmin, dmax, width [m], midpoint, power: MuJoCo's default
+CONTACT_MARGIN = 0.4e-3  # [m]
+NOSLIP_ITERATIONS = 10  # of the physics copy's solver
 INSTRUMENT_CONTACT_PRIORITY = 1  # above the tissue's 0: the instrument's solref/solimp/friction apply
 
 
@@ -95,7 +101,9 @@ def set_instrument_contacts(collision: mujoco.MjsDefault, timestep: float) -> No
 
 def instrument_contact_margin(model: mujoco.MjModel, prefix: str = "instrument/") -> mujoco.MjModel:
     """`model`, changed in place: CONTACT_MARGIN [m] on every colliding geom whose name
-    starts with `prefix` (the physics copy of a scene, see the module docstring)."""
+    starts with `prefix`, and NOSLIP_ITERATIONS (the physics copy of a scene, see the
+    module docstring)."""
+    model.opt.noslip_iterations = NOSLIP_ITERATIONS
     for i in range(model.ngeom):
         if model.geom_contype[i] and (mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, i) or "").startswith(prefix):
             model.geom_margin[i] = CONTACT_MARGIN

@@ -26,7 +26,6 @@ from larynx_sim.models.sheath_spec import IN_SCENE_HINGE_STEPS, SheathModelOptio
 from larynx_sim.models.tissue_spec import build_tissue_spec
 from larynx_sim.models.traditional_fiber_spec import build_traditional_fiber_spec
 
-INSTRUMENTS = ("steerable", "traditional")
 TIMESTEP = 1e-3
 # Straight tube behind the instrument's base frame [m]: reaches back into the channel
 # at the largest advance (20 mm).

@@ -136,6 +136,7 @@ def _coverage_jobs(args: argparse.Namespace):
     import math
 
     from larynx_sim.models.design import LAB_DESIGN
+    from larynx_sim.models.run_limits import STUDY_RUNS
     from larynx_sim.sim.coverage import LIMITS, CoverageJob, CoverageParams
 
     divergence = None if args.divergence_deg is None else math.radians(args.divergence_deg)
@@ -160,9 +161,17 @@ def _coverage_jobs(args: argparse.Namespace):
         calibration = {"file": str(args.calibration), "slope_deg_per_mm": math.degrees(loaded.slope) * 1e-3,
                        "intercept_deg": math.degrees(loaded.intercept)}
     seeds = range(args.seed, args.seed + args.seeds)
+    anatomies, fibers = args.anatomy or ["phantom-1", "phantom-2"], args.fiber or ["traditional", "steerable"]
+    for flag, values in (("--anatomy", anatomies), ("--fiber", fibers)):  # fibers are canonical names here
+        twice = next((v for v in values if values.count(v) > 1), None)
+        if twice is not None:
+            raise LarynxSimError(f"{flag} {twice} is given twice: each run needs its own anatomy and fiber")
+    runs = len(anatomies) * len(fibers) * args.seeds
+    if runs > STUDY_RUNS:
+        raise LarynxSimError(f"{len(anatomies)} anatomies x {len(fibers)} fibers x {args.seeds} seeds = {runs} runs "
+                             f"is not allowed: at most {STUDY_RUNS} runs in one coverage batch")
     jobs = [CoverageJob(scene_description(args, a, f, design), dataclasses.replace(params, seed=seed))
-            for a in args.anatomy or ["phantom-1", "phantom-2"]
-            for f in args.fiber or ["traditional", "steerable"] for seed in seeds]
+            for a in anatomies for f in fibers for seed in seeds]
     return jobs, calibration
 
 

@@ -25,8 +25,10 @@ def instrument_argument(text: str) -> str:
 
 
 def add_fiber_option(parser: argparse.ArgumentParser, repeatable: bool = False,
-                     default: str | None = "steerable") -> None:
-    """Add `--fiber` (models.instrument_choice): one instrument, or repeatable."""
+                     default: str | None = "steerable", help_default: str | None = None) -> None:
+    """Add `--fiber` (models.instrument_choice): one instrument, or repeatable.
+    `help_default`: the default the help names where the command fills it in later
+    (`default` None, so that a given --fiber can be told from none)."""
     from larynx_sim.models.instrument_choice import INSTRUMENT_HELP
 
     if repeatable:
@@ -35,7 +37,8 @@ def add_fiber_option(parser: argparse.ArgumentParser, repeatable: bool = False,
                                  "and steerable)")
     else:
         parser.add_argument("--fiber", type=instrument_argument, default=default, metavar="FIBER",
-                            help=f"instrument in the working channel: {INSTRUMENT_HELP} (default {default})")
+                            help=f"instrument in the working channel: {INSTRUMENT_HELP} "
+                                 f"(default {help_default or default})")
 
 
 def print_json(document: dict) -> None:

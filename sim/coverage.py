@@ -31,7 +31,7 @@ import time
 import numpy as np
 
 from larynx_sim.models.errors import ParameterError
-from larynx_sim.models.instrument_choice import parse_instrument
+from larynx_sim.models.instrument_choice import Instrument, parse_instrument
 from larynx_sim.models.run_limits import CONFIG_RAYS as _CONFIG_RAYS
 from larynx_sim.models.run_limits import LIMITS, SEED_END
 from larynx_sim.sim.ray_stage import cast_coverage
@@ -158,7 +158,7 @@ def _camera_pass(built, reached: np.ndarray, cameras: np.ndarray, params: Covera
                        params.backend)
 
 
-def beam_axis(instrument: str) -> np.ndarray | None:
+def beam_axis(instrument: str | Instrument) -> np.ndarray | None:
     """The beam axis of `instrument` in its tip frame; None for the tip's +z (straight
     beams keep the ray stream they always had)."""
     chosen = parse_instrument(instrument)

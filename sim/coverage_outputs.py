@@ -36,7 +36,7 @@ from larynx_sim.models.anatomy import Anatomy, TriangleMesh
 from larynx_sim.models.atomic_files import atomic_write_text, staged_folder
 from larynx_sim.models.errors import ParameterError
 from larynx_sim.models.errors import RenderError as _RenderError
-from larynx_sim.models.instrument_choice import parse_instrument
+from larynx_sim.models.instrument_choice import run_stem
 from larynx_sim.sim.batch import run_coverage_batch
 from larynx_sim.sim.coverage import CoverageJob, CoverageRun
 from larynx_sim.sim.scene_builder import load_scene_anatomy
@@ -65,7 +65,7 @@ def missing_pictures(pictures: dict[str, dict]) -> str | None:
                if not entry["written"] and entry.get("reason") != NOT_ASKED]
     if not missing:
         return None
-    return f"no picture {', '.join(name for name, _ in missing)}: {missing[0][1]}"
+    return f"not written: {', '.join(name for name, _ in missing)}: {missing[0][1]}"
 
 
 def batch_parameters(jobs: Sequence[CoverageJob]) -> dict:
@@ -138,8 +138,7 @@ class CoverageBatch:
         """File stem of each run: anatomy_fiber (the fiber's slug: "angled30" for
         angled:30), with _seed<N> where the batch has several seeds."""
         several = len(self.parameters["seeds"]) > 1
-        stems = [f"{r['anatomy']}_{parse_instrument(r['fiber']).slug}" + (f"_seed{r['seed']}" if several else "")
-                 for r in self.records]
+        stems = [run_stem(r["anatomy"], r["fiber"], r["seed"], several) for r in self.records]
         if len(set(stems)) != len(stems):
             twice = next(s for s in stems if stems.count(s) > 1)
             raise ParameterError(f"two runs of the batch would write {twice}.ply: one anatomy, fiber and seed each")
@@ -159,19 +158,38 @@ class CoverageBatch:
         folder of the user's own is refused, naming `flag`) and return coverage.json's
         document. pictures=False: no .png, recorded as not asked for; report=False: no
         report.html (the review page, sim.report)."""
+        from larynx_sim.analysis.report_page import REPORT_FILE
+
         with staged_folder(out, flag) as staging:
             made = {}
             for stem, anatomy, run in zip(self.stems(), self.anatomies, self.runs):
                 write_coverage_ply(staging / f"{stem}.ply", anatomy.scored, run.hits, run.covered)
                 made[f"{stem}.png"] = (render_picture(staging / f"{stem}.png", anatomy.scored, run.covered)
                                        if pictures else {"written": False, "reason": NOT_ASKED})
+            made[REPORT_FILE] = {"written": True} if report else {"written": False, "reason": NOT_ASKED}
             document = self.document(made)
             atomic_write_text(staging / "coverage.json", json.dumps(document, indent=2) + "\n")
             write_coverage_csv(staging / "coverage.csv", [{k: r[k] for k in RUN_COLUMNS} for r in self.records],
                                RUN_COLUMNS)
             write_coverage_csv(staging / "summary.csv", summary_csv_rows(self.summary), SUMMARY_COLUMNS)
-            if report:  # inside the staging folder: the page lands with the run or not at all
-                from larynx_sim.sim.report import write_report
-
-                write_report(staging)
+            failure = _write_page(staging) if report else None
+            if failure is not None:  # the runs are kept; the page is said missing, like a picture
+                made[REPORT_FILE] = {"written": False, "reason": failure}
+                document = self.document(made)
+                atomic_write_text(staging / "coverage.json", json.dumps(document, indent=2) + "\n")
         return document
+
+
+def _write_page(folder: Path) -> str | None:
+    """Write folder/report.html (the review page, sim.report); the reason where it failed.
+    Inside the staging folder, so the page lands with the run; a failure of the page
+    never costs the runs."""
+    from larynx_sim.sim.report import REPORT, write_report
+
+    try:
+        write_report(folder)
+    except Exception as exc:  # noqa: BLE001 -- any failure of the page: the computed runs still count
+        (folder / REPORT).unlink(missing_ok=True)
+        return f"the review page failed ({type(exc).__name__}: {' '.join(str(exc).split())}); " \
+               f"`larynx-sim report DIR` tries again"
+    return None

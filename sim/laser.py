@@ -3,7 +3,8 @@
 The beam leaves the fiber tip along its beam axis, the tip frame's +z axis or, for an
 angled-tip fiber, [sin a, 0, cos a] in the tip frame (models.instrument_choice), and
 diverges with a full angle alpha, so every ray lies within `half_angle` = alpha / 2 of
-the axis. The cap is drawn around +z and turned onto the axis by the minimal rotation. Rays are
+the axis. The cap is drawn around +z and turned onto the axis by the minimal rotation
+(models.instrument_choice.axis_rotation). Rays are
 uniform in solid angle: cos(theta) uniform in [cos(half_angle), 1], phi uniform in
 [0, 2 pi). Every draw comes from the caller's `numpy.random.Generator`, so a given seed
 gives the same rays.
@@ -11,26 +12,10 @@ gives the same rays.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from larynx_sim.models.errors import ParameterError
-
-
-def axis_rotation(axis) -> np.ndarray:
-    """(3, 3) minimal rotation taking +z onto the unit vector `axis` (Rodrigues); for
-    [sin a, 0, cos a] it is the turn by a about y. ParameterError on a bad axis."""
-    axis = np.asarray(axis, dtype=float)
-    norm = float(np.linalg.norm(axis)) if axis.shape == (3,) else math.nan
-    if not (math.isfinite(norm) and abs(norm - 1.0) <= 1e-6):
-        raise ParameterError(f"beam axis must be a finite (3,) unit vector, got {axis.tolist()!r}")
-    v = np.cross([0.0, 0.0, 1.0], axis)
-    c = float(axis[2])
-    if c <= -1.0 + 1e-12:
-        return np.diag([1.0, -1.0, -1.0])  # half turn about x
-    vx = np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
-    return np.eye(3) + vx + vx @ vx / (1.0 + c)
+from larynx_sim.models.instrument_choice import axis_rotation
 
 
 def laser_directions(n_rays: int, half_angle: float, rng: np.random.Generator, axis=None) -> np.ndarray:

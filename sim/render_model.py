@@ -28,6 +28,7 @@ import mujoco
 import numpy as np
 
 from larynx_sim.models.anatomy import TriangleMesh
+from larynx_sim.models.instrument_choice import axis_rotation
 from larynx_sim.models.tissue_spec import TISSUE_RGBA
 
 HIDDEN_GROUP = 5  # render-only geom group never drawn (the scene's uncut tissue)
@@ -144,14 +145,6 @@ def cone_mesh(length: float, half_angle: float, segments: int = BEAM_SEGMENTS) -
     return vertices, faces
 
 
-def z_to(axis: np.ndarray) -> np.ndarray:
-    """(3, 3) minimal rotation taking +z onto the unit vector `axis`."""
-    quat, rot = np.zeros(4), np.zeros(9)
-    mujoco.mju_quatZ2Vec(quat, np.asarray(axis, float))
-    mujoco.mju_quat2Mat(rot, quat)
-    return rot.reshape(3, 3)
-
-
 def add_beam(spec: mujoco.MjSpec, length: float, half_angle: float, axis=(0.0, 0.0, 1.0)) -> None:
     """The beam cone on the body of `instrument/fiber_tip`, around `axis` (unit, in the
     site's frame)."""
@@ -161,7 +154,7 @@ def add_beam(spec: mujoco.MjSpec, length: float, half_angle: float, axis=(0.0, 0
     quat = np.asarray(site.quat, float)
     rot = np.zeros(9)
     mujoco.mju_quat2Mat(rot, quat / np.linalg.norm(quat))
-    vertices = vertices @ (rot.reshape(3, 3) @ z_to(axis)).T + np.asarray(site.pos, float)
+    vertices = vertices @ (rot.reshape(3, 3) @ axis_rotation(axis)).T + np.asarray(site.pos, float)
     _add_mesh_geom(site.parent, spec, "render/beam", vertices, faces, BEAM_RGBA, material="render/beam")
 
 

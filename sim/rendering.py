@@ -42,7 +42,7 @@ import numpy as np
 
 from larynx_sim.models.anatomy import face_mask
 from larynx_sim.models.errors import LarynxSimError, ParameterError
-from larynx_sim.models.instrument_choice import parse_instrument
+from larynx_sim.models.instrument_choice import check_beam_axis, parse_instrument
 from larynx_sim.sim import render_model
 from larynx_sim.sim.coverage import CoverageParams
 from larynx_sim.sim.offscreen import Offscreen, RenderError, check_image_size, fit_buffer
@@ -69,19 +69,6 @@ def _image_circle(width: int, height: int) -> np.ndarray:
     v, u = np.mgrid[0:height, 0:width]
     radius = 0.5 * IMAGE_CIRCLE * width
     return (u + 0.5 - 0.5 * width) ** 2 + (v + 0.5 - 0.5 * height) ** 2 > radius**2
-
-
-def _unit_axis(beam_axis) -> np.ndarray:
-    """The beam axis as a (3,) float unit vector; ParameterError unless it is one."""
-    try:
-        axis = np.asarray(beam_axis, dtype=float)
-    except (TypeError, ValueError):
-        axis = np.full(1, math.nan)
-    norm = float(np.linalg.norm(axis)) if axis.shape == (3,) else math.nan
-    if not (math.isfinite(norm) and abs(norm - 1.0) <= 1e-6):
-        raise ParameterError(f"beam_axis {np.asarray(beam_axis).tolist()!r} is not allowed: must be a finite "
-                             "(3,) unit vector in the fiber tip's frame")
-    return axis / norm
 
 
 def _external_view(built: BuiltScene, lookat) -> render_model.ExternalView:
@@ -134,7 +121,8 @@ class SceneRenderer:
             raise ParameterError(f"divergence {divergence!r} rad is not allowed: must be in (0, pi)")
         if beam_axis is None:
             beam_axis = parse_instrument(built.description.instrument).beam_axis
-        self.beam_axis = _unit_axis(beam_axis)
+        axis = check_beam_axis(beam_axis)
+        self.beam_axis = axis / float(np.linalg.norm(axis))
         self.camera, self.beam = camera, bool(beam)
         self.beam_hit: np.ndarray | None = None  # [m] first tissue hit of the beam axis at the last render
         self._laser_range, self._half_angle = float(laser_range), 0.5 * float(divergence)

@@ -2,8 +2,9 @@
 for a `coverage`, `sweep` or `phantom` folder (found by its coverage.json, sweep.json or
 phantom.json).
 
-It reads what the folder holds: the JSON document, the per-run PLY maps (decimated for
-the page above `max_faces` faces per anatomy: analysis.report_mesh), the anatomy's entry
+It reads what the folder holds: the JSON document, the per-run PLY maps (a sweep's:
+the maps its jobs/ entries hold, sim.sweep.face_map, on each anatomy's scored surface;
+decimated for the page above `max_faces` faces per anatomy: analysis.report_mesh), the anatomy's entry
 pose where its source still loads, tip poses of a phantom experiment, and the videos and
 stills beside it (MP4s checked for H.264, which browsers play). A sweep's design points
 are also written as design TOMLs in DIR/designs/ for the page to link. Everything is
@@ -28,8 +29,9 @@ from larynx_sim.analysis.report_mesh import decimate, face_states
 from larynx_sim.analysis.report_sections import MapRun, TissueMaps
 from larynx_sim.models.atomic_files import atomic_write_text
 from larynx_sim.models.errors import InputFileError, LarynxSimError, ParameterError
+from larynx_sim.models.instrument_choice import run_stem
 
-REPORT = "report.html"
+REPORT = report_page.REPORT_FILE
 DESIGNS = "designs"  # DIR/designs/<NN>_<label>.toml of a sweep
 KINDS = {"coverage": "coverage.json", "sweep": "sweep.json", "phantom": "phantom.json"}
 MAX_FACES = 20_000  # per anatomy on the page: the WebGL view of 38,400 faces opened 0.5 s slower
@@ -81,15 +83,11 @@ def _entry_pose(source: str) -> tuple[tuple[np.ndarray, np.ndarray], ...] | str:
 
 
 def _run_stems(document: dict) -> list[str]:
-    """The PLY stem of each run, in order: the pictures' names (written in run order),
-    else anatomy_<fiber slug>[_seedN] as CoverageBatch.stems names them (the slug is the
-    fiber's name without ':', "angled30" for angled:30)."""
-    runs, pictures = document["runs"], list(document.get("pictures") or {})
-    if len(pictures) == len(runs) and all(p.endswith(".png") for p in pictures):
-        return [p[:-len(".png")] for p in pictures]
+    """The PLY stem of each run, in order: anatomy_<fiber slug>[_seedN], as
+    CoverageBatch.stems names them (models.instrument_choice.run_stem)."""
+    runs = document["runs"]
     several = len(document["parameters"].get("seeds", [])) > 1
-    return [f"{r['anatomy']}_{r['fiber'].replace(':', '')}" + (f"_seed{r['seed']}" if several else "")
-            for r in runs]
+    return [run_stem(r["anatomy"], r["fiber"], r["seed"] if several else None, several) for r in runs]
 
 
 def _maps(folder: Path, entries: Sequence[tuple[str, str, str, str]], max_faces: int,
@@ -112,6 +110,16 @@ def _maps(folder: Path, entries: Sequence[tuple[str, str, str, str]], max_faces:
                                  f"maps must share it")
         runs.append(MapRun(label, names.index(name), len(rows[name])))
         rows[name].append(face_states(mapped.hits, mapped.covered))
+    sources = {name: next(e[2] for e in present if e[1] == name) for name in names}
+    return _tissue_maps(geometry, sources, rows, runs, notes, max_faces, tip_poses), None
+
+
+def _tissue_maps(geometry: dict, sources: dict[str, str], rows: dict[str, list], runs: list[MapRun], notes: list,
+                 max_faces: int, tip_poses: tuple | None = None) -> TissueMaps:
+    """TissueMaps of per-anatomy meshes (`geometry`: name -> an object with vertices [m]
+    and faces), their sources, state rows and runs, each anatomy decimated to
+    `max_faces` for the page."""
+    names = list(geometry)
     meshes, poses = [], []
     for name in names:
         mesh = decimate(geometry[name].vertices, geometry[name].faces, np.stack(rows[name]), max_faces)
@@ -122,14 +130,48 @@ def _maps(folder: Path, entries: Sequence[tuple[str, str, str, str]], max_faces:
         if tip_poses is not None:
             poses.append(tip_poses)
         else:
-            source = next(e[2] for e in present if e[1] == name)
-            pose = _entry_pose(source)
+            pose = _entry_pose(sources[name])
             if isinstance(pose, str):
                 notes.append(pose)
                 pose = ()
             poses.append(pose)
     return TissueMaps(tuple(names), tuple(meshes), tuple(poses), tuple(runs), tuple(notes),
-                      "entry pose" if tip_poses is None else "tip poses"), None
+                      "entry pose" if tip_poses is None else "tip poses")
+
+
+def _sweep_maps(folder: Path, document: dict, max_faces: int) -> tuple[TissueMaps | None, str | None, dict]:
+    """The tissue maps of a sweep: per design, anatomy and fiber its first seed's job
+    whose jobs/<key>.json holds a map (sim.sweep.face_map) on its anatomy's scored
+    surface; (maps or None, why none, design label -> its first run's index)."""
+    from larynx_sim.sim.scene_builder import SceneDescription, load_scene_anatomy
+    from larynx_sim.sim.sweep import JOBS, map_masks
+
+    firsts = {}
+    for job in document["jobs"]:
+        firsts.setdefault((job["design"], job["anatomy"], job["fiber"]), job)
+    geometry, sources, rows, runs, notes, first_run = {}, {}, {}, [], [], {}
+    for (design, name, fiber), job in firsts.items():
+        label = f"{design} / {name} / {fiber}"
+        try:
+            entry = json.loads((folder / JOBS / f"{job['key']}.json").read_text(encoding="utf-8"))
+            if "map" not in entry:
+                notes.append(f"no map for {label}: jobs/{job['key']}.json holds none (an earlier larynx-sim's)")
+                continue
+            reached, covered = map_masks(entry["map"])
+            if name not in geometry:
+                geometry[name] = load_scene_anatomy(SceneDescription(anatomy=job["anatomy_source"])).scored
+                sources[name], rows[name] = job["anatomy_source"], []
+            if len(reached) != len(geometry[name].faces):
+                raise ValueError(f"{len(reached)} faces, the scored surface of {name} has {len(geometry[name].faces)}")
+        except (OSError, ValueError, KeyError, TypeError, LarynxSimError) as exc:
+            notes.append(f"no map for {label}: {type(exc).__name__}: {' '.join(str(exc).split())}")
+            continue
+        first_run.setdefault(design, len(runs))
+        runs.append(MapRun(label, list(geometry).index(name), len(rows[name])))
+        rows[name].append(face_states(reached, covered))
+    if not runs:
+        return None, "no map in this sweep's jobs/ (a sweep of an earlier larynx-sim stores none)", {}
+    return _tissue_maps(geometry, sources, rows, runs, notes, max_faces), None, first_run
 
 
 def video_codec(path: Path) -> str:
@@ -224,10 +266,12 @@ def report_html(folder: str | os.PathLike, max_faces: int = MAX_FACES) -> tuple[
             body = report_sections.coverage_body(document, maps, find_media(folder), missing)
             title = f"Coverage: {', '.join(dict.fromkeys(r['anatomy'] for r in document['runs']))}"
         elif kind == "sweep":
+            maps, missing, design_runs = _sweep_maps(folder, document, max_faces)
             body = report_sections.sweep_body(document, {k: v[0] for k, v in design_tomls(document).items()},
                                               _job_links(folder, document),
-                                              find_media(folder, skip=document.get("plots", [])))
-            maps, title = None, f"Design study: {document['study']['name']}"
+                                              find_media(folder, skip=document.get("plots", [])),
+                                              maps, missing, design_runs)
+            title = f"Design study: {document['study']['name']}"
         else:
             stem = f"{document['anatomy']}_phantom"
             maps, missing = _maps(folder, [("phantom experiment", document["anatomy"],

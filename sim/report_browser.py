@@ -15,6 +15,7 @@ import json
 import os
 from pathlib import Path
 import shutil
+import signal
 import subprocess
 import tempfile
 import time
@@ -91,13 +92,21 @@ class HeadlessChromium:
         self.events: list[dict] = []
 
     def __enter__(self) -> HeadlessChromium:
+        try:
+            return self._start()
+        except BaseException:  # a failed start ends the browser and its profile too
+            self.__exit__(None, None, None)
+            raise
+
+    def _start(self) -> HeadlessChromium:
         from websockets.sync.client import connect
 
         profile = Path(self._profile.name)
+        # Its own process group: renderer and GPU processes end with it (os.killpg in __exit__).
         self._process = subprocess.Popen([self.executable, *FLAGS, f"--user-data-dir={profile}",
                                           f"--window-size={self.width},{self.height}", "about:blank"],
                                          stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                                         stderr=subprocess.DEVNULL)
+                                         stderr=subprocess.DEVNULL, start_new_session=True)
         port = self._wait_for_port(profile / "DevToolsActivePort")
         deadline = time.monotonic() + START_TIMEOUT_S
         while True:
@@ -134,11 +143,15 @@ class HeadlessChromium:
                 pass
         self._exit.close()
         if self._process is not None:
-            try:
-                self._process.wait(timeout=10)
+            try:  # closed over DevTools, it ends by itself; a failed start is ended at once
+                self._process.wait(timeout=10 if self._socket is not None else 0)
             except subprocess.TimeoutExpired:
-                self._process.kill()
-                self._process.wait()
+                pass
+            try:  # the whole group: no renderer or GPU process outlives the browser
+                os.killpg(self._process.pid, signal.SIGKILL)
+            except (ProcessLookupError, PermissionError):
+                pass
+            self._process.wait()
         self._profile.cleanup()
 
     def _receive(self, timeout: float) -> dict:

@@ -15,8 +15,9 @@ and reach the workers through the disk cache ($LARYNX_SIM_CACHE) only: nothing e
 sent. Workers on other machines need that folder shared, or each computes them itself
 (minutes per anatomy, the same result).
 
-Store and folder: DIR/jobs/<key>.json is one finished job (its run record, no per-face
-arrays), written atomically the moment it comes back; key = SHA-256 of the job's full
+Store and folder: DIR/jobs/<key>.json is one finished job (its run record and, beside
+it under "map", the scored surface's reached and covered faces as packed bits:
+`face_map`), written atomically the moment it comes back; key = SHA-256 of the job's full
 description (`job_description`: design tables, anatomy, fiber, scene, protocol,
 configs, rays, seed, larynx-sim and MuJoCo versions). A sweep makes DIR an output
 folder (absent, empty or an earlier larynx-sim output; a folder of the user's own is
@@ -39,6 +40,7 @@ byte for byte, keys ending in _s (timings) aside.
 
 from __future__ import annotations
 
+import base64
 from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, Executor, wait
 from contextlib import contextmanager
@@ -177,27 +179,58 @@ def plan_sweep(study) -> SweepPlan:
     return SweepPlan(study, feasibility, names, tuple(jobs))
 
 
-def run_job(job: CoverageJob) -> dict:
-    """What a worker runs: one coverage run, returned as its run record (areas in cm2,
-    per region; small: no per-face arrays travel back)."""
+def _bits(mask: np.ndarray) -> str:
+    return base64.b64encode(np.packbits(np.asarray(mask, dtype=bool)).tobytes()).decode("ascii")
+
+
+def face_map(reached: np.ndarray, covered: np.ndarray) -> dict:
+    """A job's map, small enough to store and send back: the face count and the (F,)
+    reached (laser hits) and covered (the protocol's) masks, np.packbits, base64 (a
+    60,000-face scan: 10 KB a mask)."""
+    return {"faces": int(len(reached)), "reached": _bits(reached), "covered": _bits(covered)}
+
+
+def map_masks(entry_map: dict) -> tuple[np.ndarray, np.ndarray]:
+    """(reached, covered) (F,) bool of a stored `face_map`; ValueError where it is damaged."""
+    faces = int(entry_map["faces"])
+    masks = []
+    for name in ("reached", "covered"):
+        bits = np.frombuffer(base64.b64decode(entry_map[name], validate=True), dtype=np.uint8)
+        if len(bits) != (faces + 7) // 8:
+            raise ValueError(f"map {name}: {len(bits)} bytes for {faces} faces")
+        masks.append(np.unpackbits(bits, count=faces).astype(bool))
+    return masks[0], masks[1]
+
+
+def run_mapped_job(job: CoverageJob) -> tuple[dict, dict]:
+    """What a sweep's worker runs: one coverage run, returned as its run record (areas
+    in cm2, per region) and its `face_map` (small: packed bits, no per-face arrays)."""
     run = run_coverage(job)
     anatomy = load_scene_anatomy(job.description)
     areas = {m: coverage_areas(anatomy.scored, mask, anatomy.scored_regions, anatomy.region_names)
              for m, mask in run.masks.items()}
-    return run_record(run, areas)
+    return run_record(run, areas), face_map(run.reached, run.covered)
+
+
+def run_job(job: CoverageJob) -> dict:
+    """One coverage run's record only (`run_mapped_job` without the map)."""
+    return run_mapped_job(job)[0]
 
 
 # --- the store -----------------------------------------------------------------------------------------------------
 
-def entry_text(sweep_job: SweepJob, record: dict) -> str:
-    """The text of DIR/jobs/<key>.json."""
+def entry_text(sweep_job: SweepJob, record: dict, entry_map: dict | None = None) -> str:
+    """The text of DIR/jobs/<key>.json (its map, where given, under "map")."""
     entry = {"key": sweep_job.key, "job": sweep_job.description, "record": record}
+    if entry_map is not None:
+        entry["map"] = entry_map
     return json.dumps(entry, indent=1) + "\n"
 
 
 def read_entry(folder: Path, sweep_job: SweepJob) -> tuple[dict, str] | None:
     """(record, text) of a stored job, None where its file is missing or is not this
-    job's (it is then computed again)."""
+    job's (it is then computed again). An entry without "map" (an earlier larynx-sim's)
+    is kept: that job has no map on the page."""
     try:
         text = (folder / f"{sweep_job.key}.json").read_text(encoding="utf-8")
         entry = json.loads(text)
@@ -267,18 +300,18 @@ def _compute_here(pending, finish, report) -> list:
     for sweep_job in pending:
         report(1, len(failures))
         try:
-            record = run_job(sweep_job.job)
+            result = run_mapped_job(sweep_job.job)
         except Exception as exc:
             failures.append((sweep_job, exc))
             continue
-        finish(sweep_job, record)
+        finish(sweep_job, result)
     return failures
 
 
 def _compute_on(executor: Executor, slots: int, pending, finish, report) -> list:
     """Run `pending` on `executor`, storing each job as it finishes; on Ctrl-C the
     jobs not finished are cancelled."""
-    futures = {executor.submit(run_job, sweep_job.job): sweep_job for sweep_job in pending}
+    futures = {executor.submit(run_mapped_job, sweep_job.job): sweep_job for sweep_job in pending}
     order = {future: i for i, future in enumerate(futures)}
     waiting, failures = set(futures), []
     try:
@@ -332,8 +365,9 @@ def run_sweep(study, out: str | os.PathLike, scheduler: str | None = None, worke
             if on_progress:
                 on_progress(SweepProgress(len(unique), len(stored), reused, running, failed))
 
-        def finish(sweep_job: SweepJob, record: dict) -> None:
-            text = entry_text(sweep_job, record)
+        def finish(sweep_job: SweepJob, result: tuple[dict, dict]) -> None:
+            record, entry_map = result
+            text = entry_text(sweep_job, record, entry_map)
             atomic_write_text(folder / f"{sweep_job.key}.json", text)
             stored[sweep_job.key] = (record, text)
 

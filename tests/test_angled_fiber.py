@@ -11,9 +11,15 @@ from larynx_sim.models.anatomy import TriangleMesh
 from larynx_sim.models.design import Design, design_from_toml
 from larynx_sim.models.endoscope_spec import EndoscopeDesign
 from larynx_sim.models.errors import ParameterError
-from larynx_sim.models.instrument_choice import STEERABLE, TRADITIONAL, instrument_order, parse_instrument
+from larynx_sim.models.instrument_choice import (
+    STEERABLE,
+    TRADITIONAL,
+    axis_rotation,
+    instrument_order,
+    parse_instrument,
+)
 from larynx_sim.sim.cli import main
-from larynx_sim.sim.laser import axis_rotation, beam_rays, laser_directions
+from larynx_sim.sim.laser import beam_rays, laser_directions
 from larynx_sim.sim.ray_stage import cast_coverage
 from larynx_sim.sim.rays import EmbreeRayEngine
 
@@ -69,8 +75,9 @@ def test_beam_axis_is_sin_0_cos_and_the_rotation_takes_z_onto_it(deg):
     fiber = parse_instrument(f"angled:{deg}")
     a = math.radians(deg)
     assert fiber.beam_axis == pytest.approx([math.sin(a), 0.0, math.cos(a)], abs=1e-15)
-    assert fiber.beam_rotation[:, 2] == pytest.approx(fiber.beam_axis, abs=1e-15)
-    assert np.allclose(axis_rotation(fiber.beam_axis), fiber.beam_rotation, atol=1e-12)
+    about_y = np.array([[math.cos(a), 0.0, math.sin(a)], [0.0, 1.0, 0.0], [-math.sin(a), 0.0, math.cos(a)]])
+    assert axis_rotation(fiber.beam_axis)[:, 2] == pytest.approx(fiber.beam_axis, abs=1e-15)
+    assert np.allclose(axis_rotation(fiber.beam_axis), about_y, atol=1e-12)
 
 
 def test_angled_90_pencil_is_perpendicular_to_the_tip_axis():
@@ -102,7 +109,7 @@ def test_beam_rays_of_a_rolled_tip_turn_with_the_roll():
 
 
 def test_a_bad_axis_is_refused():
-    with pytest.raises(ParameterError, match="beam axis must be a finite"):
+    with pytest.raises(ParameterError, match=r"beam_axis \[0.0, 0.0, 2.0\] is not allowed: must be a finite"):
         laser_directions(3, 0.1, np.random.default_rng(0), [0.0, 0.0, 2.0])
 
 

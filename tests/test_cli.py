@@ -1,6 +1,7 @@
 import importlib
 import json
 import os
+from pathlib import Path
 import subprocess
 import sys
 
@@ -137,12 +138,13 @@ def test_coverage_writes_every_output_and_repeats_itself(capsys, tmp_path, phant
     doc = json.loads((tmp_path / "a" / "coverage.json").read_text())
     assert set(doc) == {"summary", "runs", "parameters", "versions", "pictures"}
     pictures = doc["pictures"]
-    assert sorted(pictures) == ["phantom-1_steerable.png", "phantom-1_traditional.png"]
+    assert sorted(pictures) == ["phantom-1_steerable.png", "phantom-1_traditional.png", "report.html"]
+    assert pictures["report.html"] == {"written": True}
     for entry in pictures.values():  # where this process has no GL, the reason says so
         assert entry == {"written": True} or entry["reason"].startswith("offscreen rendering is unavailable")
     names = sorted(p.name for p in (tmp_path / "a").iterdir())
     assert names == sorted([RUN_MARKER, "coverage.csv", "coverage.json", "phantom-1_steerable.ply",
-                            "phantom-1_traditional.ply", "report.html", "summary.csv",
+                            "phantom-1_traditional.ply", "summary.csv",
                             *(name for name, entry in pictures.items() if entry["written"])])
     assert doc["versions"]["mujoco"] == mujoco.__version__ and doc["parameters"]["protocol"] == "paper"
     first = doc["runs"][0]
@@ -209,7 +211,8 @@ def test_a_second_coverage_run_replaces_the_folder_whole(capsys, tmp_path, monke
     doc = json.loads((out / "coverage.json").read_text())
     assert [r["seed"] for r in doc["runs"]] == [2] and doc["parameters"]["seeds"] == [2]
     assert doc["pictures"] == {"phantom-1_steerable.png": {
-        "written": False, "reason": "offscreen rendering is unavailable (GL backend egl): test"}}
+        "written": False, "reason": "offscreen rendering is unavailable (GL backend egl): test"},
+        "report.html": {"written": True}}
     assert err.count("\n") == 1 and "warning" in err and "phantom-1_steerable.png" in err and "test" in err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["cov"]  # no staging or retired folder left
 
@@ -413,3 +416,34 @@ def test_a_bad_mujoco_gl_is_bad_input_not_our_failure(tmp_path):
     assert result.returncode == 2 and result.stdout == ""
     assert result.stderr.count("\n") == 1 and "MUJOCO_GL: bogus" in result.stderr and "egl" in result.stderr
     assert "internal error" not in result.stderr
+
+
+def test_a_failing_review_page_keeps_the_runs(capsys, tmp_path, monkeypatch, phantom_scenes):
+    from larynx_sim.sim import coverage_picture, report
+
+    def broken_page(folder, *args, **kwargs):
+        (Path(folder) / "report.html").write_text("half a page")
+        raise ValueError("plotly broke")
+
+    monkeypatch.setattr(coverage_picture, "render_coverage_png", _fake_picture)
+    monkeypatch.setattr(report, "write_report", broken_page)
+    out = tmp_path / "cov"
+    code, _, err = run(capsys, *SMALL, "--seed", "1", "--out", str(out))
+    assert code == 0
+    doc = json.loads((out / "coverage.json").read_text())
+    assert doc["runs"] and doc["pictures"]["report.html"]["written"] is False
+    assert "ValueError: plotly broke" in doc["pictures"]["report.html"]["reason"]
+    assert not (out / "report.html").exists() and (out / "phantom-1_steerable.ply").exists()
+    assert err.count("\n") == 1 and "warning" in err and "report.html" in err
+
+
+def test_a_fiber_given_twice_is_refused_before_the_work(capsys):
+    code, _, err = run(capsys, "coverage", "--anatomy", "phantom-1", "--fiber", "angled:30", "--fiber", "Angled:30.0",
+                       "--configs", "200", "--rays", "50")
+    assert code == 2 and err.count("\n") == 1 and "--fiber angled:30 is given twice" in err
+
+
+def test_a_batch_past_the_run_limit_is_refused(capsys):
+    fibers = [arg for angle in range(1, 91) for arg in ("--fiber", f"angled:{angle}")]
+    code, _, err = run(capsys, "coverage", "--anatomy", "phantom-1", *fibers, "--seeds", "200", "--configs", "200")
+    assert code == 2 and "18000 runs is not allowed: at most 10000" in err

@@ -7,7 +7,13 @@ import pytest
 
 from larynx_sim.models.actuation import ActuationUnit
 from larynx_sim.models.errors import ParameterError
-from larynx_sim.models.mjcf_defaults import CONTACT_MARGIN, INSTRUMENT_CONTACT_PRIORITY, contact_solref
+from larynx_sim.models.mjcf_defaults import (
+    CONTACT_MARGIN,
+    CONTACT_SOLIMP,
+    INSTRUMENT_CONTACT_PRIORITY,
+    NOSLIP_ITERATIONS,
+    contact_solref,
+)
 from larynx_sim.models.scene import TIMESTEP
 from larynx_sim.sim.bench import physics_contact_sweep
 from larynx_sim.sim.controller import Controller
@@ -45,11 +51,12 @@ def test_instrument_contacts_follow_the_timestep(phantom_scenes):
     assert np.allclose(model.geom_solref[instrument], [2 * TIMESTEP, 1.0])
     assert np.all(model.geom_priority[instrument] == INSTRUMENT_CONTACT_PRIORITY)
     assert np.all(model.geom_priority[tissue] < INSTRUMENT_CONTACT_PRIORITY)
-    assert np.all(model.geom_solimp[instrument][:, :2] >= 0.99)
+    assert np.allclose(model.geom_solimp[instrument], CONTACT_SOLIMP)
     # The margin is the controller's, for physics only: the scene's kinematic checks see none.
     assert np.all(model.geom_margin[instrument] == 0.0)
     physics = Controller(built).model
     assert np.all(physics.geom_margin[instrument] == CONTACT_MARGIN)
+    assert physics.opt.noslip_iterations == NOSLIP_ITERATIONS and model.opt.noslip_iterations == 0
     assert np.all(physics.geom_margin[tissue] == 0.0)
     fiber = phantom_scenes["traditional"].model  # the bare fiber gets the same contacts
     straight = _geoms(fiber, "instrument/")
@@ -94,3 +101,33 @@ def test_the_tendon_follows_the_setpoint_at_the_motor_rate(phantom_scenes):
     hinges = [built.model.joint(f"instrument/notch_{i + 1:02d}_hinge").qposadr[0] for i in range(10)]
     expected = SheathSimulator(built.description.design).settle(q[3]).bend_angle
     assert np.degrees(data.qpos[hinges].sum()) == pytest.approx(np.degrees(expected), abs=0.05)
+
+
+def test_a_tip_pressed_on_the_wall_settles_without_creeping(phantom_scenes):
+    """Tendon 0 -> 0.85 mm at fiber advance +5 mm on phantom-1: the tip bends onto the
+    wall and must come to rest (within 0.05 mm of where it is 6 s later) within 0.3 s
+    of the setpoint arriving (71 steps here; 3,013 with the stiff impedance of an
+    earlier tuning, whose tip crept along the wall)."""
+    import mujoco
+
+    built = phantom_scenes["steerable"]
+    controller, data = Controller(built), built.new_data()
+    tip = mujoco.mj_name2id(built.model, mujoco.mjtObj.mjOBJ_SITE, "instrument/fiber_tip")
+    target = controller.start.copy()
+    target[5] = 5e-3
+    controller.set_target(target)
+    while not controller.at_target:
+        controller.step(data, 1)
+    controller.step(data, 3000)
+    target[3] = 0.85e-3
+    controller.set_target(target)
+    tips, arrived = [], None
+    while arrived is None or len(tips) < arrived + 6000:
+        controller.step(data, 1)
+        tips.append(data.site_xpos[tip].copy())
+        if arrived is None and controller.at_target:
+            arrived = len(tips)
+    error = np.linalg.norm(np.array(tips) - tips[-1], axis=1)
+    assert data.ncon > 0  # it does lean on the wall
+    settled = int(np.nonzero(error > 0.05e-3)[0][-1]) + 1
+    assert settled - arrived < 300, (settled, arrived)

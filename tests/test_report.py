@@ -183,6 +183,81 @@ def test_sweep_page_links_each_design_to_its_toml(sweep_folder):
     assert 'id="design-0"' in html and html.count("parameter-") >= 2
 
 
+def _map_buttons(html_text: str) -> dict[str, tuple[str, np.ndarray]]:
+    """The tissue map's buttons: id -> (label, the states (uint8 per page face) it shows)."""
+    import base64
+    from html import unescape
+    import re
+
+    found = {}
+    for button, data, label in re.findall(r'<button id="(map-\d+)"[^>]*data-run=\'([^\']*)\'[^>]*>([^<]*)</button>',
+                                          html_text):
+        states = json.loads(unescape(data))["states"]
+        found[button] = (unescape(label), np.frombuffer(base64.b64decode(states), np.uint8))
+    return found
+
+
+def _stored_states(folder, key: str, max_faces: int) -> np.ndarray:
+    """The page states of a stored job's map: face_states of its masks, decimated as the page is."""
+    from larynx_sim.sim.report import MAX_FACES
+    from larynx_sim.sim.scene_builder import SceneDescription, load_scene_anatomy
+    from larynx_sim.sim.sweep import map_masks
+
+    entry = json.loads((folder / "jobs" / f"{key}.json").read_text())
+    scored = load_scene_anatomy(SceneDescription(anatomy=entry["record"]["anatomy_source"])).scored
+    states = face_states(*map_masks(entry["map"]))
+    assert len(states) == entry["map"]["faces"] == len(scored.faces)
+    return decimate(scored.vertices, scored.faces, states, min(max_faces, MAX_FACES)).states[0]
+
+
+def test_sweep_page_shows_each_design_s_map_from_its_row_and_points(sweep_folder):
+    import re
+
+    html = (sweep_folder / "report.html").read_text()
+    document = json.loads((sweep_folder / "sweep.json").read_text())
+    buttons = _map_buttons(html)
+    row_links = re.findall(r'data-map="(map-\d+)"', html)
+    assert len(buttons) == len(row_links) == len(document["designs"]) == 2  # one map per design (one anatomy)
+    points = json.loads(re.search(r'larynxLinkPoints\("pareto-plot", \{[^}]*\}, (\{[^}]*\})\)', html).group(1))
+    for design, button in zip(document["designs"], row_links):
+        job = next(j for j in document["jobs"] if j["design"] == design["label"])
+        label, states = buttons[button]
+        assert label == f"{design['label']} / {job['anatomy']} / {job['fiber']}" and points[design["label"]] == button
+        expected = _stored_states(sweep_folder, job["key"], 20_000)
+        assert np.array_equal(states, expected) and (states == REACHED_AND_SEEN).any()
+    assert not np.array_equal(buttons["map-0"][1], buttons["map-1"][1])  # each design its own map
+    assert tables_of(html)["sweep-table"][0][-1] == ["map", document["designs"][0]["label"]]
+
+
+def test_old_entries_without_a_map_say_no_map_and_resume_keeps_sweep_json(sweep_folder, tmp_path, capsys):
+    out = tmp_path / "old"
+    shutil.copytree(sweep_folder, out)
+    document = json.loads((out / "sweep.json").read_text())
+    old_key = next(j["key"] for j in document["jobs"] if j["design"] == document["designs"][1]["label"])
+    for path in (out / "jobs").glob("*.json"):  # the second design's jobs as an earlier larynx-sim wrote them
+        entry = json.loads(path.read_text())
+        assert set(entry) == {"key", "job", "record", "map"} and "map" not in entry["record"]
+        if entry["key"] == old_key:
+            path.write_text(json.dumps({k: v for k, v in entry.items() if k != "map"}, indent=1) + "\n")
+    _, html, notes = report_html(out)
+    rows = tables_of(html)["sweep-table"]
+    assert [r[-1][0] for r in rows] == ["map", "no map"]
+    assert len(_map_buttons(html)) == 1 and any("no map for " + document["designs"][1]["label"] in n for n in notes)
+    study = sweep_folder.parent / "tiny.toml"  # the same study file: sweep.json records its path
+    assert main(["sweep", str(study), "--out", str(out), "--workers", "1", "--quiet", "--resume"]) == 0
+    assert "2 reused" in capsys.readouterr().out  # the entry without a map is read, not run again
+
+    def without_timings(value):
+        if isinstance(value, dict):
+            return {k: without_timings(v) for k, v in value.items() if not k.endswith("_s")}
+        return [without_timings(v) for v in value] if isinstance(value, list) else value
+
+    again = json.loads((out / "sweep.json").read_text())
+    assert without_timings(again) == without_timings(document) and "map" not in (out / "sweep.json").read_text()
+    assert (out / "sweep.csv").read_bytes() == (sweep_folder / "sweep.csv").read_bytes()
+    assert "map" not in json.loads((out / "jobs" / f"{old_key}.json").read_text())
+
+
 def test_phantom_page_shows_its_numbers_and_tip_poses(tmp_path):
     poses = tmp_path / "p.csv"
     poses.write_text("x_mm,y_mm,z_mm,dx,dy,dz\n0.0,4.0,-2.0,0.0,1.0,0.0\n0.0,-4.0,-2.0,0.0,-1.0,0.0\n")
@@ -352,3 +427,50 @@ def test_the_bench_s_main_job_and_reference_page(tmp_path):
     html = reference_page(tmp_path / "reference.html").read_text()
     assert html.count("* plotly.js v") == 1 and html.count('class="plotly-graph-div"') == 1
     assert '"type":"mesh3d"' in html and 'id="reference"' in html
+
+
+def test_a_browser_that_fails_to_start_leaves_no_process(tmp_path, monkeypatch):
+    """A start that never gives a DevTools port ends the browser's whole process group."""
+    from pathlib import Path
+    import stat
+    import time
+
+    from larynx_sim.models.errors import InternalError
+    from larynx_sim.sim import report_browser
+
+    pids = tmp_path / "pids"
+    fake = tmp_path / "chromium"
+    fake.write_text(f"#!/bin/sh\nsleep 60 &\necho $$ $! > {pids}\nwait\n")
+    fake.chmod(fake.stat().st_mode | stat.S_IEXEC)
+    monkeypatch.setattr(report_browser, "START_TIMEOUT_S", 1.0)
+    with pytest.raises(InternalError, match="no DevTools port"):
+        with HeadlessChromium(executable=str(fake)):
+            pass
+    time.sleep(0.2)
+    for pid in map(int, pids.read_text().split()):
+        try:  # gone, or a zombie that only waits for init to reap it
+            state = (Path("/proc") / str(pid) / "stat").read_text().rsplit(")", 1)[1].split()[0]
+        except FileNotFoundError:
+            continue
+        assert state == "Z", f"process {pid} of the failed browser is still running ({state})"
+
+
+@needs_chromium
+def test_a_row_s_map_link_shows_that_design_s_map_in_the_browser(sweep_folder):
+    html = (sweep_folder / "report.html").read_text()
+    buttons = _map_buttons(html)
+    with HeadlessChromium(width=1200, height=900) as browser:
+        load = browser.open(sweep_folder / "report.html")
+        assert load.errors == []
+        browser.evaluate("document.querySelectorAll('#sweep-table a[data-map]')[1].click()")
+        active = browser.evaluate("document.querySelector('#tissue-map-runs button.active').id")
+        drawn = browser.evaluate("Array.from(document.getElementById('tissue-map').data[1].intensity)")
+        assert active == "map-1" and browser.errors() == []
+        states = buttons["map-1"][1]
+        assert drawn == [int(s) for s in states[states > 0]]
+        label = json.loads((sweep_folder / "sweep.json").read_text())["designs"][0]["label"]
+        browser.evaluate("document.getElementById('pareto-plot').emit('plotly_click', "
+                         f"{{points: [{{customdata: {json.dumps(label)}}}]}})")
+        assert browser.evaluate("[document.querySelector('#tissue-map-runs button.active').id, location.hash]") == [
+            "map-0", "#design-0"]
+        assert browser.errors() == []

@@ -230,10 +230,10 @@ def test_files_that_cannot_be_read_or_parsed_are_input_file_errors(tmp_path):
 
 
 def test_bounds_are_the_coverage_commands():
-    from larynx_sim.models.scene import INSTRUMENTS
+    from larynx_sim.models.instrument_choice import BODIES
     from larynx_sim.sim import coverage
 
-    assert coverage.LIMITS == LIMITS and set(FIBERS) == set(INSTRUMENTS)
+    assert coverage.LIMITS == LIMITS and set(FIBERS) == set(BODIES)
 
 
 def _header_runs(text: str) -> tuple[int, ...]:

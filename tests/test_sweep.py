@@ -195,13 +195,13 @@ def test_dask_cluster_gives_the_process_pool_s_sweep_json(studies, tmp_path, cap
 def test_an_interrupted_sweep_resumes_without_recomputing(studies, tmp_path, capsys, monkeypatch):
     path = studies.write(tmp_path / "s.toml", fibers=("steerable", "traditional"))
     out = tmp_path / "out"
-    first = counting(monkeypatch, "run_job", fail_at=3)
+    first = counting(monkeypatch, "run_mapped_job", fail_at=3)
     code, _, err = run(capsys, "sweep", path, "--out", str(out), "--workers", "1")
     assert code == 130 and err.strip() == "larynx-sim sweep: interrupted"
     kept = {p.stem for p in (out / "jobs").glob("*.json")}
     assert len(first) == 3 and len(kept) == 2 and not (out / "sweep.json").exists()
 
-    resumed = counting(monkeypatch, "run_job")
+    resumed = counting(monkeypatch, "run_mapped_job")
     code, stdout, err = run(capsys, "sweep", path, "--out", str(out), "--workers", "1", "--resume")
     assert code == 0, err
     assert "2 jobs computed, 2 reused" in stdout
@@ -210,7 +210,7 @@ def test_an_interrupted_sweep_resumes_without_recomputing(studies, tmp_path, cap
     document = sweep_json(out)
     assert {j["key"] for j in document["jobs"]} == kept | recomputed
 
-    whole = counting(monkeypatch, "run_job")
+    whole = counting(monkeypatch, "run_mapped_job")
     code, _, err = run(capsys, "sweep", path, "--out", str(tmp_path / "whole"), "--workers", "1")
     assert code == 0, err
     assert len(whole) == 4
@@ -220,14 +220,14 @@ def test_an_interrupted_sweep_resumes_without_recomputing(studies, tmp_path, cap
 
 
 def test_a_failed_job_keeps_the_others_and_is_one_line(studies, tmp_path, capsys, monkeypatch):
-    real = sweep.run_job
+    real = sweep.run_mapped_job
 
     def fails_for_seed_1(job):
         if job.params.seed == 1:
             raise ParameterError("the start collides")
         return real(job)
 
-    monkeypatch.setattr(sweep, "run_job", fails_for_seed_1)
+    monkeypatch.setattr(sweep, "run_mapped_job", fails_for_seed_1)
     out = tmp_path / "out"
     code, _, err = run(capsys, "sweep", studies.write(tmp_path / "s.toml"), "--out", str(out), "--workers", "1")
     assert code == 2 and len(err.splitlines()) == 1

@@ -26,12 +26,12 @@ import numpy as np
 from larynx_sim.analysis.coverage_map import read_coverage_ply
 from larynx_sim.models.atomic_files import check_output_file
 from larynx_sim.models.errors import InputFileError, ParameterError
-from larynx_sim.models.instrument_choice import INSTRUMENT_HELP, parse_instrument
+from larynx_sim.models.instrument_choice import parse_instrument
 from larynx_sim.sim.cli_options import (
     add_anatomy_options,
     add_calibration_option,
     add_design_option,
-    instrument_argument,
+    add_fiber_option,
     scene_description,
 )
 
@@ -222,8 +222,7 @@ def register(subparsers) -> None:
                                              f"--sheath-only {SHEATH_SIZE[0]})")
     p.add_argument("--height", type=int, help=f"picture height [px] (default {SCENE_SIZE[1]}; "
                                               f"--sheath-only {SHEATH_SIZE[1]})")
-    p.add_argument("--fiber", type=instrument_argument, metavar="FIBER",
-                   help=f"instrument in the working channel: {INSTRUMENT_HELP} (default {DEFAULT_FIBER})")
+    add_fiber_option(p, default=None, help_default=DEFAULT_FIBER)
     add_calibration_option(p)
     add_design_option(p)
     p.add_argument("--no-beam", action="store_true", help="do not draw the laser beam and spot")

@@ -172,7 +172,7 @@ class CoverageBatch:
             write_coverage_csv(staging / "coverage.csv", [{k: r[k] for k in RUN_COLUMNS} for r in self.records],
                                RUN_COLUMNS)
             write_coverage_csv(staging / "summary.csv", summary_csv_rows(self.summary), SUMMARY_COLUMNS)
-            failure = _write_page(staging) if report else None
+            failure = write_review_page(staging) if report else None
             if failure is not None:  # the runs are kept; the page is said missing, like a picture
                 made[REPORT_FILE] = {"written": False, "reason": failure}
                 document = self.document(made)
@@ -180,7 +180,7 @@ class CoverageBatch:
         return document
 
 
-def _write_page(folder: Path) -> str | None:
+def write_review_page(folder: Path) -> str | None:
     """Write folder/report.html (the review page, sim.report); the reason where it failed.
     Inside the staging folder, so the page lands with the run; a failure of the page
     never costs the runs."""

@@ -69,6 +69,7 @@ from larynx_sim.models.errors import InternalError, LarynxSimError, ParameterErr
 from larynx_sim.models.instrument_choice import parse_instrument
 from larynx_sim.sim.batch import process_pool, single_threaded_blas, stop_pool, warm_hull_cache
 from larynx_sim.sim.coverage import CoverageJob, CoverageParams, run_coverage
+from larynx_sim.sim.coverage_outputs import write_review_page
 from larynx_sim.sim.scene_builder import SceneDescription, load_scene_anatomy
 
 JOBS = "jobs"  # DIR/jobs/<key>.json
@@ -123,6 +124,7 @@ class SweepResult:
     out: Path
     computed: int
     reused: int
+    report_failure: str | None = None  # why report.html is missing, where the page failed
 
 
 def _code_versions() -> dict:
@@ -343,9 +345,11 @@ def _failed(failures: list, total: int, jobs: Path) -> Exception:
 # --- the sweep -----------------------------------------------------------------------------------------------------
 
 def run_sweep(study, out: str | os.PathLike, scheduler: str | None = None, workers: int = DEFAULT_WORKERS,
-              resume: bool = False, on_progress: Callable[[SweepProgress], None] | None = None) -> SweepResult:
+              resume: bool = False, on_progress: Callable[[SweepProgress], None] | None = None,
+              report: bool = True) -> SweepResult:
     """Run the study's feasible jobs not yet stored (all of them without `resume`),
-    then write DIR whole (see the module doc) and return the result."""
+    then write DIR whole (see the module doc; with `report`, report.html too) and
+    return the result."""
     started = time.perf_counter()
     out = check_output_folder(out)
     if resume and not (out / JOBS).is_dir():
@@ -377,12 +381,16 @@ def run_sweep(study, out: str | os.PathLike, scheduler: str | None = None, worke
         report(0, len(failures))
     if failures:
         raise _failed(failures, len(unique), folder)
-    document = write_sweep_folder(out, plan, stored, time.perf_counter() - started)
-    return SweepResult(document, out, len(pending), reused)
+    document, report_failure = write_sweep_folder(out, plan, stored, time.perf_counter() - started, report)
+    return SweepResult(document, out, len(pending), reused, report_failure)
 
 
-def write_sweep_folder(out: Path, plan: SweepPlan, stored: dict, elapsed_s: float) -> dict:
-    """Replace DIR whole with the study's jobs, sweep.json, sweep.csv and the plots."""
+def write_sweep_folder(out: Path, plan: SweepPlan, stored: dict, elapsed_s: float,
+                       report: bool = True) -> tuple[dict, str | None]:
+    """Replace DIR whole with the study's jobs, sweep.json, sweep.csv, the plots and,
+    with `report`, report.html (sim.report, in the staging folder like the rest; a page
+    that fails costs nothing else). sweep.json's document, and why the page is missing
+    (None where it was written or not asked for)."""
     records = {key: record for key, (record, _) in stored.items()}
     document = sweep_document(plan, records, elapsed_s)
     with staged_folder(out) as staging:
@@ -393,7 +401,8 @@ def write_sweep_folder(out: Path, plan: SweepPlan, stored: dict, elapsed_s: floa
         atomic_write_text(staging / "sweep.json", json.dumps(document, indent=2) + "\n")
         rows, columns = sweep_csv_rows(document)
         write_coverage_csv(staging / "sweep.csv", rows, columns)
-    return document
+        failure = write_review_page(staging) if report else None
+    return document, failure
 
 
 # --- the document --------------------------------------------------------------------------------------------------

@@ -474,3 +474,21 @@ def test_a_row_s_map_link_shows_that_design_s_map_in_the_browser(sweep_folder):
         assert browser.evaluate("[document.querySelector('#tissue-map-runs button.active').id, location.hash]") == [
             "map-0", "#design-0"]
         assert browser.errors() == []
+
+
+def test_a_sweep_whose_page_fails_keeps_its_results(tmp_path, monkeypatch, capsys):
+    from larynx_sim.sim import report
+
+    def broken_page(folder, *args, **kwargs):
+        raise ValueError("plotly broke")
+
+    monkeypatch.setattr(report, "write_report", broken_page)
+    study = tmp_path / "tiny.toml"
+    study.write_text('[study]\nname = "tiny"\nprotocol = "paper"\nconfigs = 60\nrays = 20\nseeds = 1\n'
+                     'fibers = ["steerable"]\nanatomies = ["phantom-1"]\n\n[grid]\n"sheath.n_notches" = [10]\n')
+    out = tmp_path / "out"
+    assert main(["sweep", str(study), "--out", str(out), "--workers", "1", "--quiet"]) == 0
+    err = capsys.readouterr().err
+    assert (out / "sweep.json").is_file() and (out / "jobs").is_dir() and not (out / "report.html").exists()
+    assert err.count("\n") == 1 and "warning" in err and "report.html" in err and "plotly broke" in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out", "tiny.toml"]  # nothing staged left

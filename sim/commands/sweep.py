@@ -85,13 +85,12 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     bar = ProgressBar(args.quiet)
     try:
         result = run_sweep(study, args.out, scheduler=args.scheduler, workers=args.workers or DEFAULT_WORKERS,
-                           resume=args.resume, on_progress=bar)
+                           resume=args.resume, on_progress=bar, report=not args.no_report)
     finally:
         bar.close()
-    if not args.no_report:
-        from larynx_sim.sim.report import write_report
-
-        write_report(result.out)
+    if result.report_failure:
+        print(f"larynx-sim sweep: warning: not written: report.html: {result.report_failure} (the rest is written)",
+              file=sys.stderr)
     if args.json:
         print_json(result.document)
         return 0
@@ -99,7 +98,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     print(sweep_table(result.document))
     print(f"\n{result.computed} jobs computed, {result.reused} reused; * on the Pareto front "
           f"(cost: {result.document['mechanical_cost']})")
-    report = "" if args.no_report else ", report.html (open it in a browser) with designs/*.toml"
+    written = not (args.no_report or result.report_failure)
+    report = ", report.html (open it in a browser) with designs/*.toml" if written else ""
     print(f"wrote {result.out}/ (sweep.json, sweep.csv, {len(result.document['plots'])} plots, jobs/{report})")
     return 0
 

@@ -363,18 +363,15 @@ BENCHMARKS = ("settle", "collision", "rays", "protocol", "strict", "table2", "re
               "report")
 
 
+def real_anatomy(anatomy: str, scan: str) -> str | None:
+    """`anatomy` if it is not a built-in phantom, else the shared scan `scan` (None if absent)."""
+    return anatomy if not anatomy.startswith("phantom-") else shared_scan(scan)
+
+
 def table2_anatomy(anatomy: str) -> str | None:
     """Table II's larynx: `anatomy` if it is not a built-in phantom, else larynx2_c2 from
     the shared data beside the working folder or this checkout (None if absent)."""
-    from pathlib import Path
-
-    if not anatomy.startswith("phantom-"):
-        return anatomy
-    for root in (Path.cwd(), Path(__file__).resolve().parents[1]):
-        candidate = root.parent / "shared" / "data" / "larynx" / "larynx2_c2"
-        if candidate.is_dir():
-            return str(candidate)
-    return None
+    return real_anatomy(anatomy, "larynx2_c2")
 
 
 def run_benchmarks(repeats: int = 200, only: tuple[str, ...] = BENCHMARKS,
@@ -391,22 +388,17 @@ def run_benchmarks(repeats: int = 200, only: tuple[str, ...] = BENCHMARKS,
         results += bench_protocol(anatomy)
     if "strict" in only:
         results += bench_protocol(anatomy, protocol="strict", target_s=None)
-    if "table2" in only:
-        table2 = table2_anatomy(anatomy)
-        if table2 is None:
-            print("larynx-sim bench: table2 skipped: needs ../shared/data/larynx/larynx2_c2 or --anatomy",
+    for name, scan, bench in (("table2", "larynx2_c2", bench_table2), ("reach", "larynx3_c1", bench_reach)):
+        if name not in only:
+            continue
+        real = real_anatomy(anatomy, scan)
+        if real is None:
+            print(f"larynx-sim bench: {name} skipped: needs ../shared/data/larynx/{scan} or --anatomy",
                   file=sys.stderr)
         else:
-            results += bench_table2(table2)
+            results += bench(real)
     if "physics" in only:
         results += bench_physics(anatomy)
-    if "reach" in only:
-        reach = anatomy if not anatomy.startswith("phantom-") else shared_scan("larynx3_c1")
-        if reach is None:
-            print("larynx-sim bench: reach skipped: needs ../shared/data/larynx/larynx3_c1 or --anatomy",
-                  file=sys.stderr)
-        else:
-            results += bench_reach(reach)
     if "sweep" in only:
         results += bench_sweep_figures(anatomy)
     if "report" in only:

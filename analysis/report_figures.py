@@ -11,10 +11,12 @@ import numpy as np
 import plotly.graph_objects as go
 
 from larynx_sim.analysis.report_mesh import STATE_NAMES, PageMesh
+from larynx_sim.models.se3 import perpendicular
 
 WHOLE = "whole surface"  # the label of the summary's region None
 # unreached tissue pink (the PLY maps' TISSUE_RGB), reached only amber, reached and seen green (COVERED_RGB)
 STATE_COLOURS = ("rgb(217,140,133)", "rgb(240,170,30)", "rgb(40,190,70)")
+POSE_COLOUR = "rgb(30,60,200)"
 _FONT = {"family": "system-ui, sans-serif", "size": 13}
 
 
@@ -104,13 +106,47 @@ def index_dtype(vertices: int):
     return np.uint16 if vertices <= np.iinfo(np.uint16).max else np.uint32
 
 
+def pose_arrows(pairs: Sequence[tuple[np.ndarray, np.ndarray]], length_mm: float = 8.0, shaft_mm: float = 0.4,
+                head_mm: float = 1.2, head_length_mm: float = 2.5, sides: int = 8) -> tuple[np.ndarray, np.ndarray]:
+    """Closed arrows [mm] for (point [m], direction) pairs: `length_mm` long, ending at
+    the point and pointing along the direction, a shaft of radius `shaft_mm` and a cone
+    head; vertices (V, 3) float32 and faces (F, 3) of `index_dtype` (both empty without
+    pairs).
+    Drawn as a mesh, not a 3D line, so the view needs one plotly trace type (mesh3d):
+    a scatter3d trace cost the first opening a quarter of a second for its shaders."""
+    ring_angles = np.linspace(0.0, 2.0 * np.pi, sides, endpoint=False)
+    s, t = np.arange(sides), (np.arange(sides) + 1) % sides
+    # rings: 0 shaft tail, 1 shaft end, 2 head base; then the tip and the tail's centre
+    tip, tail = 3 * sides, 3 * sides + 1
+    template = np.concatenate([np.stack([s, t, sides + t], 1), np.stack([s, sides + t, sides + s], 1),
+                               np.stack([sides + s, sides + t, 2 * sides + t], 1),
+                               np.stack([sides + s, 2 * sides + t, 2 * sides + s], 1),
+                               np.stack([2 * sides + s, 2 * sides + t, np.full(sides, tip)], 1),
+                               np.stack([t, s, np.full(sides, tail)], 1)])
+    vertices, faces = [], []
+    for index, (point, direction) in enumerate(pairs):
+        end = np.asarray(point, dtype=float) * 1e3
+        axis = np.asarray(direction, dtype=float)
+        axis = axis / np.linalg.norm(axis)
+        side = perpendicular(axis)
+        ring = np.outer(np.cos(ring_angles), side) + np.outer(np.sin(ring_angles), np.cross(axis, side))
+        neck = end - head_length_mm * axis
+        vertices.append(np.vstack([end - length_mm * axis + shaft_mm * ring, neck + shaft_mm * ring,
+                                   neck + head_mm * ring, end, end - length_mm * axis]))
+        faces.append(template + index * (3 * sides + 2))
+    if not vertices:
+        return np.zeros((0, 3), np.float32), np.zeros((0, 3), np.uint16)
+    vertices = np.vstack(vertices).astype(np.float32)
+    return vertices, np.vstack(faces).astype(index_dtype(len(vertices)))
+
+
 def tissue_map_figure(meshes: Sequence[PageMesh], names: Sequence[str],
                       poses: Sequence[Sequence[tuple[np.ndarray, np.ndarray]]], pose_name: str = "entry pose"
                       ) -> go.Figure:
     """Three traces per anatomy (the first anatomy's visible): the whole tissue,
     translucent, so that the inside of the airway shows; the faces its first run
     reached, opaque and coloured by state; its poses, `poses[i]` (point, unit direction)
-    pairs [m], each drawn as 8 mm of line ending at the point (the endoscope's entry
+    pairs [m], each drawn as an 8 mm arrow ending at the point (the endoscope's entry
     pose, or a phantom experiment's tip poses), named `pose_name` in the legend."""
     figure = go.Figure()
     for index, (mesh, name, pairs) in enumerate(zip(meshes, names, poses)):
@@ -130,16 +166,11 @@ def tissue_map_figure(meshes: Sequence[PageMesh], names: Sequence[str],
                           lighting={"ambient": 0.7, "diffuse": 0.5, "specular": 0.1},
                           colorbar={"tickvals": [1 / 3, 1, 5 / 3], "ticktext": list(STATE_NAMES),
                                     "len": 0.5, "thickness": 14})
-        xyz = []
-        for point, direction in pairs:
-            end = np.asarray(point, dtype=float) * 1e3
-            xyz += [end - 8.0 * np.asarray(direction, dtype=float), end, np.full(3, np.nan)]
-        xyz = np.array(xyz, dtype=float).reshape(-1, 3)
-        figure.add_scatter3d(x=xyz[:, 0], y=xyz[:, 1], z=xyz[:, 2], mode="lines+markers",
-                             line={"color": "rgb(30,60,200)", "width": 6},
-                             marker={"size": [2, 5, 0] * len(pairs), "color": "rgb(30,60,200)"},
-                             name=pose_name, visible=shown,
-                             connectgaps=False, hoverinfo="name")
+        arrows, arrow_faces = pose_arrows(pairs)
+        figure.add_mesh3d(x=arrows[:, 0], y=arrows[:, 1], z=arrows[:, 2], i=arrow_faces[:, 0],
+                          j=arrow_faces[:, 1], k=arrow_faces[:, 2], color=POSE_COLOUR, name=pose_name,
+                          visible=shown, hoverinfo="name", flatshading=True, showlegend=bool(pairs),
+                          lighting={"ambient": 0.6, "diffuse": 0.6, "specular": 0.2})
     figure.update_layout(**_layout(height=620, margin={"l": 0, "r": 0, "t": 10, "b": 0}, showlegend=True,
                                    legend={"x": 0, "y": 1},
                                    scene={"aspectmode": "data", "xaxis_title": "x [mm]", "yaxis_title": "y [mm]",

@@ -1,25 +1,34 @@
 """The HTML of the design-review page: a self-contained file that opens from disk with
-no network. plotly.js is inlined once in the head; each figure is a div with a fixed id
+no network. plotly.js is inlined once in the head: not pip plotly's full 4.8 MB bundle
+but `assets/plotly-report.min.js` (1.7 MB), plotly.js's core with only the trace types
+the page draws (scatter, bar, mesh3d; built by tools/plotly-bundle), which a fresh
+browser parses and sets up 0.7-0.8 s sooner (README). Each figure is a div with a fixed id
 (so the same results give the same bytes); tables carry their exact values in
 `data-value` for sorting and checking. The only hand-written JavaScript is the glue
-below: sorting a table by a header click, switching the tissue map's run, and a sweep
-plot's point click (or a table row's "map" link) showing its design's map and row."""
+below: the 3D views' pixel ratio, sorting a table by a header click, switching the
+tissue map's run, and a sweep plot's point click (or a table row's "map" link) showing
+its design's map and row."""
 
 from __future__ import annotations
 
 import base64
 from collections.abc import Sequence
 from dataclasses import dataclass
+import functools
+import hashlib
 import html
+from importlib import resources
 import json
 
 import numpy as np
 import plotly.io as pio
-from plotly.offline import get_plotlyjs
+
+from larynx_sim.models.errors import InternalError
 
 PLOT_CONFIG = {"displaylogo": False, "responsive": True}
 TISSUE_MAP_ID = "tissue-map"
 REPORT_FILE = "report.html"  # DIR/report.html of a results folder
+PLOTLY_BUNDLE = "plotly-report"  # assets/plotly-report.min.js and its manifest, plotly-report.json
 
 _STYLE = """
 body { font-family: system-ui, sans-serif; margin: 1.5em auto; max-width: 1200px; padding: 0 1em; color: #222; }
@@ -41,7 +50,13 @@ pre { white-space: pre-wrap; background: #f7f7f7; padding: 0.6em; font-size: 0.8
 footer { margin-top: 3em; font-size: 0.85em; color: #555; }
 """
 
+# plotly draws 3D views at twice the screen's resolution (plotGlPixelRatio 2, meant for
+# image export): four times the pixels for software WebGL to fill. The screen's own pixel
+# ratio (2 on a HiDPI screen, so as sharp as before there) saves 0.35-0.6 s of a first
+# opening on a plain screen; the cost: the modebar's PNG of a 3D view is at screen
+# resolution there.
 _GLUE = """
+Plotly.setPlotConfig({plotGlPixelRatio: Math.min(2, Math.max(1, window.devicePixelRatio || 1))});
 function larynxSort(th) {
   const body = th.closest('table').tBodies[0], col = th.cellIndex, asc = th.dataset.order !== 'asc';
   th.closest('tr').querySelectorAll('th').forEach(h => delete h.dataset.order);
@@ -127,8 +142,31 @@ def table(headers: Sequence[str], rows: Sequence[Sequence[Cell]], table_id: str,
             f'<tbody>{"".join(body)}</tbody></table></div>')
 
 
+@functools.cache
+def plotly_bundle() -> tuple[str, frozenset[str]]:
+    """The page's plotly.js and the trace types it holds, checked against its manifest
+    (a missing or altered file is our failure: the install is broken)."""
+    assets = resources.files("larynx_sim.analysis") / "assets"
+    try:
+        manifest = json.loads((assets / f"{PLOTLY_BUNDLE}.json").read_text())
+        code = (assets / f"{PLOTLY_BUNDLE}.min.js").read_bytes()
+        sha256, traces = manifest["sha256"], frozenset(manifest["traces"])
+    except (OSError, ValueError, KeyError, TypeError) as error:
+        raise InternalError(f"the review page's plotly.js ({PLOTLY_BUNDLE}.min.js and .json) cannot be read: "
+                            f"{error!r}; reinstall larynx-sim") from None
+    if hashlib.sha256(code).hexdigest() != sha256:
+        raise InternalError(f"the review page's plotly.js ({PLOTLY_BUNDLE}.min.js) does not match its manifest "
+                            f"(sha256): rebuild it with tools/plotly-bundle or reinstall larynx-sim")
+    return code.decode(), traces
+
+
 def figure(fig, div_id: str) -> str:
-    """A plotly figure as a div with a fixed id (plotly.js comes once, from the head)."""
+    """A plotly figure as a div with a fixed id (plotly.js comes once, from the head);
+    a trace type the page's plotly.js lacks is refused (it would draw nothing)."""
+    missing = sorted({trace.type for trace in fig.data} - plotly_bundle()[1])
+    if missing:
+        raise InternalError(f"the review page's plotly.js has no {', '.join(missing)} trace: add it to TRACES in "
+                            f"tools/plotly-bundle/build.js and rebuild")
     return pio.to_html(fig, full_html=False, include_plotlyjs=False, div_id=div_id, config=PLOT_CONFIG,
                        validate=False)
 
@@ -204,8 +242,8 @@ def footer(parameters: dict, versions: dict) -> str:
 
 
 def page(title: str, subtitle: str, body: Sequence[str]) -> str:
-    """The whole page, plotly.js inline once."""
+    """The whole page, plotly.js (the page's bundle) inline once."""
     return ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
             f"<title>{html.escape(title)}</title><style>{_STYLE}</style>"
-            f'<script type="text/javascript">{get_plotlyjs()}</script><script>{_GLUE}</script></head>'
+            f'<script type="text/javascript">{plotly_bundle()[0]}</script><script>{_GLUE}</script></head>'
             f"<body><h1>{html.escape(title)}</h1>{note(subtitle)}{''.join(body)}</body></html>\n")

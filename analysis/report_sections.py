@@ -54,7 +54,7 @@ def tissue_map_section(maps: TissueMaps | None, missing: str | None = None) -> s
                                len(maps.names))
     legend = page.note("Drag to rotate, scroll to zoom. Green: reached and seen (covered under the protocol); "
                        "amber: reached by the laser only; pink: unreached. Blue: the endoscope's entry pose "
-                       "(8 mm of its axis, ending at the entry point) or the tracked tip poses.")
+                       "(an 8 mm arrow along its axis, ending at the entry point) or the tracked tip poses.")
     return page.section("Tissue map (3D)", buttons, page.figure(fig, page.TISSUE_MAP_ID), legend,
                         *(page.note(n) for n in maps.notes), section_id="tissue")
 

@@ -37,3 +37,13 @@ def translation_z(length: float) -> np.ndarray:
     transform = np.eye(4)
     transform[2, 3] = length
     return transform
+
+
+def perpendicular(axis: np.ndarray) -> np.ndarray:
+    """A unit vector perpendicular to the unit `axis`: cross([1, 0, 0], axis), or
+    cross([0, 1, 0], axis) where the axis is within about 25 deg of x (a fixed rule, so
+    equal axes give equal frames)."""
+    axis = np.asarray(axis, dtype=np.float64)
+    helper = np.array([1.0, 0.0, 0.0]) if abs(axis[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    side = np.cross(helper, axis)
+    return side / np.linalg.norm(side)

@@ -343,19 +343,21 @@ def bench_reach(anatomy: str, target_s: float = 30.0) -> list[BenchResult]:
     return [_summary("reach_three_instruments", [wall], target_s, detail)]
 
 
-def bench_report_page(opens: int = 5) -> list[BenchResult]:
+def bench_report_page(opens: int = 5, fresh: int = 3) -> list[BenchResult]:
     """The design-review page of the README's main job (sim.report_bench): its first
-    and later openings in headless Chromium (target < 3 s), its size (budget 15 MB)."""
+    openings in `fresh` fresh headless Chromiums and later ones in one (target < 3 s),
+    its size (budget 15 MB)."""
     from larynx_sim.sim.report_bench import OPEN_TARGET_S, PAGE_BUDGET_BYTES, bench_report
 
-    b = bench_report(opens=opens)
+    b = bench_report(opens=opens, fresh=fresh)
     what = (f"README main job (phantom-1, phantom-2 x traditional, steerable, 10,000 x 1,000): report.html "
             f"{b.size / 1e6:.1f} MB (budget {PAGE_BUDGET_BYTES / 1e6:.0f} MB), written in {b.write_s:.2f} s, "
             f"{len(b.errors)} console errors")
-    return [_summary("report_first_open", [b.first_open_s], OPEN_TARGET_S, f"{what}; a fresh headless Chromium"),
+    return [_summary("report_first_open", list(b.first_open_s), OPEN_TARGET_S,
+                     f"{what}; each in a fresh headless Chromium (new profile)"),
             _summary("report_open", list(b.open_s), OPEN_TARGET_S, f"{what}; opened again in the same browser"),
             _summary("report_reference_3d_open", list(b.reference_open_s), None,
-                     "plotly.js and a 3D view of one triangle, opened in the same browser: the floor the "
+                     "the page's plotly.js and a 3D view of one triangle, opened in the same browser: the floor the "
                      "browser's WebGL start sets (software GL in headless Chromium)")]
 
 

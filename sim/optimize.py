@@ -36,7 +36,7 @@ from larynx_sim.models.errors import ParameterError
 from larynx_sim.models.feasibility import assess
 from larynx_sim.models.study import apply_design_keys
 from larynx_sim.sim.coverage import CoverageJob
-from larynx_sim.sim.sweep import _with_target, objective_key, open_executor, run_job, study_job
+from larynx_sim.sim.sweep import objective_key, open_executor, run_job, study_job, with_target
 
 MAX_TRIALS = 1_000  # each trial is a full set of coverage runs
 
@@ -81,7 +81,7 @@ def _run_all(executor: Executor | None, jobs: list[CoverageJob]) -> list[dict]:
 def _score(study, tagged: list[tuple[str, int, CoverageJob]], records: list[dict]) -> tuple[float, float, tuple]:
     """Mean objective over all jobs, std over seeds of the per-seed mean, per-job values."""
     key, regions = objective_key(study), tuple(study.target_regions or ())
-    values = [float(_with_target(record, regions)[key]) for record in records]
+    values = [float(with_target(record, regions)[key]) for record in records]
     seeds = sorted({seed for _, seed, _ in tagged})
     per_seed = [np.mean([v for (_, s, _), v in zip(tagged, values) if s == seed]) for seed in seeds]
     std = float(np.std(per_seed, ddof=1)) if len(per_seed) > 1 else 0.0

@@ -26,6 +26,7 @@ from larynx_sim.models.csv_table import read_csv_table
 from larynx_sim.models.design import Design
 from larynx_sim.models.endoscope_spec import EndoscopeDesign
 from larynx_sim.models.errors import ParameterError
+from larynx_sim.models.se3 import perpendicular
 from larynx_sim.sim.coverage import CoverageParams
 from larynx_sim.sim.laser import beam_rays
 from larynx_sim.sim.rays import make_ray_engine, visible_from
@@ -117,9 +118,7 @@ def beam_pose(position: np.ndarray, direction: np.ndarray) -> np.ndarray:
     """4x4 tip pose [m] with its z axis along the unit `direction` (the beam; the
     roll about it is fixed by the direction alone, so equal directions give equal rays)."""
     z = np.asarray(direction, dtype=np.float64)
-    helper = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    x = np.cross(helper, z)
-    x /= np.linalg.norm(x)
+    x = perpendicular(z)
     pose = np.eye(4)
     pose[:3, :3] = np.stack([x, np.cross(z, x), z], axis=1)
     pose[:3, 3] = position

@@ -29,6 +29,7 @@ import numpy as np
 
 from larynx_sim.models.anatomy import TriangleMesh
 from larynx_sim.models.instrument_choice import axis_rotation
+from larynx_sim.models.se3 import perpendicular
 from larynx_sim.models.tissue_spec import TISSUE_RGBA
 
 HIDDEN_GROUP = 5  # render-only geom group never drawn (the scene's uncut tissue)
@@ -86,8 +87,8 @@ def external_view(lookat: np.ndarray, radius: float, up: np.ndarray, across: np.
     up = np.asarray(up, float) / np.linalg.norm(up)
     side = np.asarray(across, float) - (np.asarray(across, float) @ up) * up
     if np.linalg.norm(side) < 1e-6:  # the scope looks along `up`: any horizontal direction
-        side = np.cross(up, [1.0, 0.0, 0.0] if abs(up[0]) < 0.9 else [0.0, 1.0, 0.0])
-    side /= np.linalg.norm(side)
+        side = perpendicular(up)
+    side = side / np.linalg.norm(side)
     distance = radius / math.sin(math.radians(EXTERNAL_FOVY_DEG) / 2.0)
     elevation = math.radians(EXTERNAL_ELEVATION_DEG)
     back = math.cos(elevation) * side + math.sin(elevation) * up

@@ -36,6 +36,7 @@ DESIGNS = "designs"  # DIR/designs/<NN>_<label>.toml of a sweep
 KINDS = {"coverage": "coverage.json", "sweep": "sweep.json", "phantom": "phantom.json"}
 MAX_FACES = 20_000  # per anatomy on the page: the WebGL view of 38,400 faces opened 0.5 s slower
 MAX_FACES_RANGE = (1_000, 1_000_000)
+MAX_DRAWN_POSES = 1_000  # tip poses drawn as arrows (about 0.8 KB each on the page); more are thinned
 _MEDIA_DEPTH, _MEDIA_MAX = 3, 200  # how deep and how many videos and stills are looked for
 _SKIP_FOLDERS = {"jobs", DESIGNS}
 
@@ -128,7 +129,7 @@ def _tissue_maps(geometry: dict, sources: dict[str, str], rows: dict[str, list],
                          f"the page; merged faces take their highest state; the table counts every face)")
         meshes.append(mesh)
         if tip_poses is not None:
-            poses.append(tip_poses)
+            poses.append(_thinned(tip_poses, notes))
         else:
             pose = _entry_pose(sources[name])
             if isinstance(pose, str):
@@ -237,6 +238,17 @@ def _job_links(folder: Path, document: dict) -> dict[str, list[tuple[str, str]]]
             links.setdefault(job["design"], []).append((f"{job['anatomy']} / {job['fiber']} / seed {job['seed']}",
                                                         relative))
     return links
+
+
+def _thinned(poses: tuple, notes: list) -> tuple:
+    """At most MAX_DRAWN_POSES of `poses`, evenly spaced along the file (first and last
+    kept), with a note where some are left out."""
+    if len(poses) <= MAX_DRAWN_POSES:
+        return poses
+    keep = np.unique(np.linspace(0, len(poses) - 1, MAX_DRAWN_POSES).round().astype(int))
+    notes.append(f"{len(keep)} of the {len(poses)} tip poses drawn (evenly spaced along the file; the numbers "
+                 f"count every pose)")
+    return tuple(poses[i] for i in keep)
 
 
 def _tip_poses(folder: Path) -> tuple | None:

@@ -6,9 +6,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-import statistics
 import tempfile
 import time
+
+from larynx_sim.models.errors import ParameterError
 
 PAGE_BUDGET_BYTES = 15_000_000
 OPEN_TARGET_S = 3.0
@@ -16,21 +17,18 @@ OPEN_TARGET_S = 3.0
 
 @dataclass(frozen=True)
 class ReportBench:
-    """The page's size [bytes], the time to write it [s], its first opening in a fresh
-    browser and the later ones [s] (navigation to every figure drawn), console errors,
-    and the later openings of a reference page [s]: plotly.js and a 3D view of one
-    triangle, the floor that the browser's WebGL start sets."""
+    """The page's size [bytes], the time to write it [s], its first opening in each of
+    several fresh browsers and the later ones in one browser [s] (navigation to every
+    figure drawn), console errors, and the later openings of a reference page [s]: the
+    page's plotly.js and a 3D view of one triangle, the floor that the browser's WebGL
+    start sets."""
 
     size: int
     write_s: float
-    first_open_s: float
+    first_open_s: tuple[float, ...]
     open_s: tuple[float, ...]
     errors: tuple[str, ...]
     reference_open_s: tuple[float, ...]
-
-    @property
-    def median_open_s(self) -> float:
-        return statistics.median(self.open_s)
 
 
 def main_job(configs: int = 10_000, rays: int = 1_000):
@@ -45,7 +43,7 @@ def main_job(configs: int = 10_000, rays: int = 1_000):
 
 
 def reference_page(path: Path) -> Path:
-    """A page like the report's (plotly.js inline) with a 3D view of one triangle."""
+    """A page like the report's (its plotly.js inline) with a 3D view of one triangle."""
     import plotly.graph_objects as go
 
     from larynx_sim.analysis import report_page
@@ -56,9 +54,14 @@ def reference_page(path: Path) -> Path:
                                                     [report_page.figure(figure, "reference")]))
 
 
-def bench_report(opens: int = 5, workers: int = 2, configs: int = 10_000, rays: int = 1_000) -> ReportBench:
-    """Run the main job, write its page and open it `opens` + 1 times in one browser,
-    alternating with the reference page."""
+def bench_report(opens: int = 5, fresh: int = 3, workers: int = 2, configs: int = 10_000,
+                 rays: int = 1_000) -> ReportBench:
+    """Run the main job, write its page, open it once in each of `fresh` fresh browsers
+    (a new profile each: nothing compiled or cached), then `opens` more times in the
+    last one, alternating with the reference page."""
+    if not (1 <= fresh <= 20 and 1 <= opens <= 100):
+        raise ParameterError(f"fresh {fresh}, opens {opens} are not allowed: fresh must be in [1, 20], opens in "
+                             f"[1, 100]")
     from larynx_sim.sim.coverage_outputs import CoverageBatch
     from larynx_sim.sim.report import write_report
     from larynx_sim.sim.report_browser import HeadlessChromium
@@ -70,12 +73,14 @@ def bench_report(opens: int = 5, workers: int = 2, configs: int = 10_000, rays: 
         result = write_report(out)
         write_s = time.perf_counter() - start
         reference = reference_page(Path(tmp) / "reference.html")
-        with HeadlessChromium() as browser:
-            first = browser.open(result.path)
-            later, floor = [], []
-            for _ in range(opens):
-                floor.append(browser.open(reference).seconds)
-                later.append(browser.open(result.path))
-    errors = tuple(first.errors + [e for load in later for e in load.errors])
-    return ReportBench(result.size, write_s, first.seconds, tuple(load.seconds for load in later), errors,
-                       tuple(floor))
+        first, later, floor = [], [], []
+        for attempt in range(fresh):
+            with HeadlessChromium() as browser:
+                first.append(browser.open(result.path))
+                if attempt == fresh - 1:
+                    for _ in range(opens):
+                        floor.append(browser.open(reference).seconds)
+                        later.append(browser.open(result.path))
+    errors = tuple(e for load in first + later for e in load.errors)
+    return ReportBench(result.size, write_s, tuple(load.seconds for load in first),
+                       tuple(load.seconds for load in later), errors, tuple(floor))

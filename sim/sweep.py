@@ -412,7 +412,7 @@ def objective_key(study) -> str:
     return "target_cm2" if tuple(study.target_regions or ()) else "area_cm2"
 
 
-def _with_target(record: dict, regions: Sequence[str]) -> dict:
+def with_target(record: dict, regions: Sequence[str]) -> dict:
     """The record with target_cm2: the sum of its protocol's area over `regions`."""
     if not regions:
         return record
@@ -503,7 +503,7 @@ def sweep_document(plan: SweepPlan, records: dict[str, dict], elapsed_s: float) 
 
     study, regions = plan.study, tuple(plan.study.target_regions or ())
     objective = objective_key(study)
-    jobs = [{"key": sj.key, "design": sj.design, **_with_target(records[sj.key], regions)} for sj in plan.jobs]
+    jobs = [{"key": sj.key, "design": sj.design, **with_target(records[sj.key], regions)} for sj in plan.jobs]
     designs = [{"label": p.label, "swept": dict(p.swept), "design": p.design.to_toml_tables(),
                 "simulated": bool(plan.feasibility[p.label].feasible),
                 "feasibility": plan.feasibility[p.label].as_record()} for p in study.designs]

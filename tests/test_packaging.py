@@ -23,7 +23,7 @@ PACKAGES = {"models": "larynx_sim/models", "sim": "larynx_sim/sim", "analysis": 
 # Left out of the copy: at the top, what is not source; anywhere, compiled files.
 _TOP_LEFT_OUT = {".git", ".ci-venv", ".venv", "venv", "build", "dist", "results", "shared", ".pytest_cache",
                  ".ruff_cache"}
-_ANYWHERE_LEFT_OUT = shutil.ignore_patterns("__pycache__", "*.pyc", "*.egg-info", "*.mp4")
+_ANYWHERE_LEFT_OUT = shutil.ignore_patterns("__pycache__", "*.pyc", "*.egg-info", "*.mp4", "node_modules")
 
 
 def _left_out(folder: str, names: list[str]) -> set[str]:
@@ -92,6 +92,8 @@ def test_wheel_holds_the_package_data(wheel):
     assert trajectories, "sim/trajectories/ has no .toml files"
     missing = [t for t in trajectories if f"larynx_sim/sim/trajectories/{t}" not in names]
     assert not missing, f"trajectories not in the wheel: {missing}"
+    assets = [f"larynx_sim/analysis/assets/plotly-report.{kind}" for kind in ("min.js", "json", "LICENSE")]
+    assert [a for a in assets if a not in names] == [], "the review page's plotly.js is not in the wheel"
 
 
 def test_wheel_installs_the_command(wheel):

@@ -3,15 +3,21 @@ real coverage, sweep and phantom folders, and the coverage page in headless Chro
 
 from html.parser import HTMLParser
 import json
+from pathlib import Path
+import re
 import shutil
 
 import cv2
 import numpy as np
 import pytest
 
+from larynx_sim.analysis import report_page
+from larynx_sim.analysis.report_figures import pose_arrows
 from larynx_sim.analysis.report_mesh import REACHED_AND_SEEN, REACHED_ONLY, UNREACHED, decimate, face_states
+from larynx_sim.analysis.report_page import plotly_bundle
 from larynx_sim.analysis.report_sections import coverage_body
 from larynx_sim.models.design import load_design
+from larynx_sim.models.errors import InternalError
 from larynx_sim.sim.cli import main
 from larynx_sim.sim.report import find_media, report_html, write_report
 from larynx_sim.sim.report_browser import HeadlessChromium, find_chromium
@@ -73,7 +79,7 @@ def test_coverage_writes_the_page_whose_table_is_coverage_json(coverage_folder):
         assert values == [expected[k] for k in ("area_cm2_mean", "area_cm2_std", "laser_cm2_mean",
                                                 "paper_cm2_mean", "strict_cm2_mean", "scored_area_cm2")]
         assert row[5][0] == f"{expected['area_cm2_mean']:.3f}"
-    assert html.count("* plotly.js v") == 1 and "<script src" not in html  # plotly.js inline once, offline
+    assert html.count(plotly_bundle()[0]) == 1 and "<script src" not in html  # plotly.js inline once, offline
     assert 'id="convergence-plot"' in html and 'id="ratio-plot"' in html and 'id="tissue-map"' in html
     assert document["versions"]["git_revision"]["commit"][:12] in html
     assert html.count("larynxShowRun(this)") == 2  # a button per run
@@ -118,6 +124,75 @@ def test_a_broken_document_is_bad_input(tmp_path, capsys):
     (tmp_path / "coverage.json").write_text('{"runs": []}')
     assert main(["report", str(tmp_path)]) == 2
     assert "lacks what a coverage document holds" in capsys.readouterr().err
+
+
+def test_the_page_inlines_its_own_plotly_build_once_not_pip_s_full_one(coverage_folder):
+    from plotly.offline import get_plotlyjs
+
+    code, traces = plotly_bundle()
+    html = (coverage_folder / "report.html").read_text()
+    assert html.count(code) == 1 and get_plotlyjs()[:2000] not in html
+    assert traces == {"scatter", "bar", "mesh3d"} and len(code) < 2_500_000 < len(get_plotlyjs())
+
+
+def test_the_bundle_s_build_script_names_the_manifest_s_traces():
+    build = Path(__file__).parents[1] / "tools" / "plotly-bundle" / "build.js"
+    if not build.is_file():
+        pytest.skip("tools/plotly-bundle is not in this tree")
+    listed = re.search(r"const TRACES = \[([^\]]*)\]", build.read_text()).group(1)
+    assert set(re.findall(r"'(\w+)'", listed)) == plotly_bundle()[1]
+
+
+def test_a_trace_the_bundle_lacks_is_refused():
+    import plotly.graph_objects as go
+
+    with pytest.raises(InternalError, match="no heatmap trace"):
+        report_page.figure(go.Figure(go.Heatmap(z=[[1, 2]])), "x")
+
+
+def test_an_altered_bundle_is_our_failure(tmp_path, monkeypatch):
+    from importlib import resources
+
+    assets = tmp_path / "assets"
+    assets.mkdir()
+    real = resources.files("larynx_sim.analysis") / "assets"
+    (assets / "plotly-report.json").write_text((real / "plotly-report.json").read_text())
+    (assets / "plotly-report.min.js").write_bytes((real / "plotly-report.min.js").read_bytes() + b"//")
+    monkeypatch.setattr(report_page.resources, "files", lambda _: tmp_path)
+    plotly_bundle.cache_clear()
+    try:
+        with pytest.raises(InternalError, match="does not match its manifest"):
+            plotly_bundle()
+        (assets / "plotly-report.min.js").unlink()
+        with pytest.raises(InternalError, match="cannot be read"):
+            plotly_bundle()
+        (assets / "plotly-report.min.js").write_bytes((real / "plotly-report.min.js").read_bytes())
+        (assets / "plotly-report.json").write_text("[]")
+        with pytest.raises(InternalError, match="cannot be read"):
+            plotly_bundle()
+    finally:
+        plotly_bundle.cache_clear()
+
+
+def test_pose_arrows_are_closed_and_end_at_their_points_along_their_directions():
+    import trimesh
+
+    points = [np.array([1e-3, 2e-3, 3e-3]), np.array([0.0, -4e-3, 0.0])]
+    directions = [np.array([0.0, 0.0, -2.0]), np.array([1.0, 1.0, 0.0]) / np.sqrt(2.0)]
+    vertices, faces = pose_arrows(list(zip(points, directions)))
+    assert faces.dtype == np.uint16 and len(faces) == 2 * 6 * 8 and len(vertices) == 2 * 26
+    for index, (point, direction) in enumerate(zip(points, directions)):
+        arrow = trimesh.Trimesh(vertices, faces[index * 48:(index + 1) * 48], process=False)
+        arrow.remove_unreferenced_vertices()
+        assert arrow.is_watertight and arrow.is_winding_consistent and arrow.volume > 0  # outward faces
+        axis = direction / np.linalg.norm(direction)
+        along = (arrow.vertices - point * 1e3) @ axis
+        assert along.max() == pytest.approx(0.0, abs=1e-5) and along.min() == pytest.approx(-8.0, abs=1e-5)
+        tip = arrow.vertices[np.argmax(along)]
+        np.testing.assert_allclose(tip, point * 1e3, atol=1e-5)
+    empty_vertices, empty_faces = pose_arrows([])
+    assert empty_vertices.shape == (0, 3) and empty_faces.shape == (0, 3)
+    assert pose_arrows([(points[0], directions[0])] * 2521)[1].dtype == np.uint32  # 65,546 vertices
 
 
 def test_face_states_from_hits_and_covered():
@@ -272,7 +347,14 @@ def test_phantom_page_shows_its_numbers_and_tip_poses(tmp_path):
     rows = tables_of(result.path.read_text())["phantom-table"]
     assert [float(r[1][1]) for r in rows] == ([r["area_cm2"] for r in document["regions"].values()]
                                               + [document["area_cm2"]])
-    assert '"name":"tip poses"' in result.path.read_text()
+    html = result.path.read_text()
+    assert '"name":"tip poses"' in html and "tip poses drawn" not in html
+    # a long tracked run is thinned on the page, not in the numbers
+    header, *lines = (out / "tip_poses_mesh.csv").read_text().splitlines()
+    (out / "tip_poses_mesh.csv").write_text("\n".join([header] + lines * 750) + "\n")
+    thinned = write_report(out).path.read_text()
+    assert "1000 of the 1500 tip poses drawn" in thinned
+    assert len(thinned) - len(html) < 1_000_000  # about 0.8 KB an arrow
 
 
 def test_videos_are_checked_for_h264_and_stills_found(tmp_path):
@@ -371,7 +453,16 @@ def test_the_page_loads_without_errors_and_the_3d_view_draws(browser_page):
     tissue, green = _drawn(rgb)
     assert tissue > 0.15, f"the 3D view looks blank: {tissue:.1%} of its pixels drawn"
     assert green > 20, "no reached-and-seen tissue drawn"
+    hide_legend = "Plotly.relayout('tissue-map', {showlegend: %s}).then(() => true)"
+    assert browser.evaluate(hide_legend % "false")  # its entry pose's swatch is blue too
+    arrow = _picture(browser.screenshot("#tissue-map"))
+    assert browser.evaluate(hide_legend % "true")
+    r, g, b = (arrow[..., k].astype(int) for k in range(3))
+    assert ((b > r + 60) & (b > g + 60)).sum() > 150, "the entry pose's arrow is not drawn"
     assert browser.evaluate("document.querySelectorAll('#tissue-map canvas').length") >= 1
+    # the 3D view at the screen's pixel ratio (1 here), not plotly's 2x for image export
+    assert browser.evaluate("[window.devicePixelRatio, Array.from(document.querySelectorAll('#tissue-map canvas'))"
+                            ".every(c => c.width === Math.ceil(c.clientWidth))]") == [1, True]
 
 
 @needs_chromium
@@ -425,7 +516,7 @@ def test_the_bench_s_main_job_and_reference_page(tmp_path):
         ("phantom-1", "traditional", "paper"), ("phantom-1", "steerable", "paper"),
         ("phantom-2", "traditional", "paper"), ("phantom-2", "steerable", "paper")]
     html = reference_page(tmp_path / "reference.html").read_text()
-    assert html.count("* plotly.js v") == 1 and html.count('class="plotly-graph-div"') == 1
+    assert html.count(plotly_bundle()[0]) == 1 and html.count('class="plotly-graph-div"') == 1
     assert '"type":"mesh3d"' in html and 'id="reference"' in html
 
 

@@ -113,7 +113,7 @@ def pose_arrows(pairs: Sequence[tuple[np.ndarray, np.ndarray]], length_mm: float
     head; vertices (V, 3) float32 and faces (F, 3) of `index_dtype` (both empty without
     pairs).
     Drawn as a mesh, not a 3D line, so the view needs one plotly trace type (mesh3d):
-    a scatter3d trace cost the first opening a quarter of a second for its shaders."""
+    a scatter3d trace cost the first opening 0.25-0.4 s for its module and shaders."""
     ring_angles = np.linspace(0.0, 2.0 * np.pi, sides, endpoint=False)
     s, t = np.arange(sides), (np.arange(sides) + 1) % sides
     # rings: 0 shaft tail, 1 shaft end, 2 head base; then the tip and the tail's centre

@@ -291,9 +291,9 @@ def bench_physics(anatomy: str = "phantom-1", targets: int = 2000) -> list[Bench
 
 
 def bench_sweep_figures(anatomy: str = "phantom-1") -> list[BenchResult]:
-    """Design-study throughput (sim.sweep.bench_sweep): jobs per minute on the process
+    """Design-study throughput (sim.sweep_bench.bench_sweep): jobs per minute on the process
     pool and on Dask, the Dask speedup from one to two workers, its overhead per job."""
-    from larynx_sim.sim.sweep import bench_sweep
+    from larynx_sim.sim.sweep_bench import bench_sweep
 
     b = bench_sweep(anatomy)
     what = f"{anatomy}, {b.jobs} steerable jobs of {b.configs} x {b.rays}"

@@ -31,7 +31,7 @@ a version bump: give such a sweep a new DIR.
 
 Outputs: `objective` is the protocol's covered area [cm2] ("area_cm2"), or where the
 study names target regions their sum ("target_cm2", regions the anatomy lacks count
-0). The plots: `coverage_vs_<key>.png` (per swept key, mean over anatomies and seeds,
+0). The plots (analysis.sweep_plots): `coverage_vs_<key>.png` (per swept key, mean over anatomies and seeds,
 error bars their standard deviation) and `pareto_<fiber slug>.png` (mean objective against
 the mechanical cost: tendon force at closure [N], feasibility's tendon_force_n; lower is
 better; dominated designs grey). The same study and seeds give the same sweep.json
@@ -58,8 +58,8 @@ import numpy as np
 
 from larynx_sim.analysis.coverage_map import coverage_areas, write_coverage_csv
 from larynx_sim.analysis.coverage_report import MEASURES, run_record, summarize
+from larynx_sim.analysis.sweep_plots import write_plots
 from larynx_sim.models.atomic_files import (
-    atomic_path,
     atomic_write_text,
     check_output_folder,
     mark_output_folder,
@@ -67,7 +67,7 @@ from larynx_sim.models.atomic_files import (
 )
 from larynx_sim.models.errors import InternalError, LarynxSimError, ParameterError
 from larynx_sim.models.instrument_choice import parse_instrument
-from larynx_sim.sim.batch import process_pool, single_threaded_blas, stop_pool, warm_hull_cache
+from larynx_sim.sim.batch import process_pool, stop_pool, warm_hull_cache
 from larynx_sim.sim.coverage import CoverageJob, CoverageParams, run_coverage
 from larynx_sim.sim.coverage_outputs import write_review_page
 from larynx_sim.sim.scene_builder import SceneDescription, load_scene_anatomy
@@ -545,156 +545,3 @@ def _anatomy_names(document: dict) -> list[str]:
     found = {j["anatomy_source"]: j["anatomy"] for j in document["jobs"]}
     return [found.get(a) or load_scene_anatomy(SceneDescription(anatomy=a)).name
             for a in document["study"]["anatomies"]]
-
-
-# --- plots ---------------------------------------------------------------------------------------------------------
-
-def _figure():
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    figure = Figure(figsize=(6.0, 4.0), dpi=100)
-    FigureCanvasAgg(figure)
-    return figure, figure.add_subplot()
-
-
-def _save(figure, path: Path) -> None:
-    figure.tight_layout()
-    with atomic_path(path) as tmp:
-        figure.savefig(tmp, format="png", metadata={"Software": None})
-
-
-def _parameter_plot(document: dict, key: str, path: Path) -> None:
-    """Mean objective over anatomies and seeds against one swept key, per fiber."""
-    figure, ax = _figure()
-    swept = {d["label"]: d["swept"].get(key) for d in document["designs"]}
-    values = [v for v in swept.values() if v is not None]
-    numeric = all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values)
-    categories = list(dict.fromkeys(map(str, values)))
-    for fiber, entry in document["per_design"].items():
-        points = sorted(((swept[p["design"]] if numeric else categories.index(str(swept[p["design"]])),
-                          p["mean"], p["std"]) for p in entry["points"] if swept[p["design"]] is not None))
-        if points:
-            x, y, e = zip(*points)
-            ax.errorbar(x, y, yerr=e, marker="o", capsize=3, label=fiber)
-    if not numeric:
-        ax.set_xticks(range(len(categories)), categories)
-    elif all(isinstance(v, int) for v in values):
-        from matplotlib.ticker import MaxNLocator
-
-        ax.xaxis.set_major_locator(MaxNLocator(integer=True))
-    ax.set_xlabel(key)
-    ax.set_ylabel(f"{document['objective']} [cm2] (mean +- std, anatomies and seeds)")
-    ax.legend(loc="best")
-    _save(figure, path)
-
-
-def _pareto_plot(document: dict, fiber: str, path: Path) -> None:
-    """Mean objective against the mechanical cost; the front in colour, the rest grey."""
-    figure, ax = _figure()
-    entry = document["per_design"][fiber]
-    front = set(entry["front"])
-    ranked = [p for p in entry["points"] if p["cost"] is not None and math.isfinite(p["cost"])]
-    grey = [p for p in ranked if p["design"] not in front]
-    if grey:
-        ax.scatter([p["cost"] for p in grey], [p["mean"] for p in grey], color="0.7", label="dominated")
-    best = sorted((p for p in ranked if p["design"] in front), key=lambda p: p["cost"])
-    if best:
-        ax.plot([p["cost"] for p in best], [p["mean"] for p in best], "o-", color="tab:red", label="Pareto front")
-        for p in best:
-            ax.annotate(p["design"], (p["cost"], p["mean"]), fontsize=7, xytext=(3, 3), textcoords="offset points")
-    ax.set_xlabel(f"{document['mechanical_cost']} (tendon force at closure) [N]")
-    ax.set_ylabel(f"{document['objective']} mean [cm2]")
-    ax.set_title(f"{fiber} fiber")
-    ax.legend(loc="best")
-    _save(figure, path)
-
-
-def write_plots(folder: Path, document: dict) -> None:
-    """The PNGs `document['plots']` names, into `folder`."""
-    keys = document["study"]["swept_keys"]
-    names = document["plots"]
-    for key, name in zip(keys, names):
-        _parameter_plot(document, key, folder / name)
-    fiber_of_slug = {parse_instrument(f).slug: f for f in document["per_design"]}
-    for name in names[len(keys):]:
-        _pareto_plot(document, fiber_of_slug[name[len("pareto_"):-len(".png")]], folder / name)
-
-
-# --- bench ---------------------------------------------------------------------------------------------------------
-
-@dataclass(frozen=True)
-class SweepBench:
-    """Wall time [s] of the same jobs on the process pool and on a Dask LocalCluster
-    (workers -> seconds, after the workers started and imported larynx-sim)."""
-
-    jobs: int
-    configs: int
-    rays: int
-    pool_s: dict
-    dask_s: dict
-
-    def jobs_per_minute(self, kind: str, workers: int) -> float:
-        return 60.0 * self.jobs / getattr(self, f"{kind}_s")[workers]
-
-    @property
-    def dask_speedup_2_vs_1(self) -> float:
-        """Throughput of 2 Dask workers over 1."""
-        return self.dask_s[1] / self.dask_s[2]
-
-    @property
-    def dask_overhead_per_job_s(self) -> float:
-        """Extra wall time per job of Dask over the process pool, one worker each [s]."""
-        return (self.dask_s[1] - self.pool_s[1]) / self.jobs
-
-    def as_dict(self) -> dict:
-        return {"jobs": self.jobs, "configs": self.configs, "rays_per_config": self.rays,
-                "pool_s": self.pool_s, "dask_s": self.dask_s,
-                "jobs_per_minute": {f"{k}_{w}": round(self.jobs_per_minute(k, w), 3)
-                                    for k in ("pool", "dask") for w in getattr(self, f"{k}_s")},
-                "dask_speedup_2_vs_1": round(self.dask_speedup_2_vs_1, 3),
-                "dask_overhead_per_job_s": round(self.dask_overhead_per_job_s, 4)}
-
-
-def _warm_worker(pause_s: float = 0.0) -> int:
-    """Worker warm-up: one BLAS and ray thread, the simulator imported."""
-    import larynx_sim.sim.coverage  # noqa: F401
-
-    single_threaded_blas()
-    time.sleep(pause_s)
-    return os.getpid()
-
-
-def _drain(executor: Executor, jobs: Sequence[CoverageJob]) -> float:
-    start = time.perf_counter()
-    for future in [executor.submit(run_job, job) for job in jobs]:
-        future.result()
-    return time.perf_counter() - start
-
-
-def bench_sweep(anatomy: str = "phantom-1", jobs: int = 6, configs: int = 300, rays: int = 100,
-                workers: Sequence[int] = (1, 2)) -> SweepBench:
-    """Time `jobs` steerable runs (seeds 0..jobs-1) on the own process pool and on
-    distributed.LocalCluster(n_workers=w, threads_per_worker=1, processes=True) for
-    each w in `workers` (1 and 2 give the Dask speedup and overhead)."""
-    import logging
-
-    from distributed import Client, LocalCluster
-
-    batch = [CoverageJob(SceneDescription(anatomy=anatomy, instrument="steerable"),
-                         CoverageParams(configs=configs, rays=rays, seed=seed)) for seed in range(jobs)]
-    warm_hull_cache(batch)
-    pool_s, dask_s = {}, {}
-    for w in workers:
-        pool = process_pool(w)
-        try:
-            for future in [pool.submit(_warm_worker, 0.5) for _ in range(w)]:
-                future.result()
-            pool_s[w] = round(_drain(pool, batch), 3)
-        finally:
-            pool.shutdown()
-        with LocalCluster(n_workers=w, threads_per_worker=1, processes=True, dashboard_address=None,
-                          silence_logs=logging.ERROR) as cluster, Client(cluster) as client:
-            client.run(_warm_worker)
-            dask_s[w] = round(_drain(client.get_executor(pure=False), batch), 3)
-    return SweepBench(jobs, configs, rays, pool_s, dask_s)

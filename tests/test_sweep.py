@@ -286,7 +286,9 @@ def test_the_pareto_front_keeps_the_undominated_by_cost():
 
 
 def test_bench_sweep_times_the_pool_and_dask():
-    bench = sweep.bench_sweep(jobs=2, configs=100, rays=50)
+    from larynx_sim.sim.sweep_bench import bench_sweep
+
+    bench = bench_sweep(jobs=2, configs=100, rays=50)
     figures = bench.as_dict()
     assert set(figures["pool_s"]) == set(figures["dask_s"]) == {1, 2}
     assert all(v > 0 for v in figures["jobs_per_minute"].values())

@@ -27,7 +27,6 @@ from larynx_sim.models.errors import InternalError
 
 PLOT_CONFIG = {"displaylogo": False, "responsive": True}
 TISSUE_MAP_ID = "tissue-map"
-REPORT_FILE = "report.html"  # DIR/report.html of a results folder
 PLOTLY_BUNDLE = "plotly-report"  # assets/plotly-report.min.js and its manifest, plotly-report.json
 
 _STYLE = """

@@ -50,12 +50,6 @@ class ReachTarget:
         """Target area [m^2] on `mesh` (the scored surface)."""
         return float(mesh.face_areas[self.faces].sum())
 
-    def mask(self, n_faces: int) -> np.ndarray:
-        """(n_faces,) bool of the target's faces."""
-        mask = np.zeros(n_faces, dtype=bool)
-        mask[self.faces] = True
-        return mask
-
 
 def closest_points_on_triangles(point: np.ndarray, tri: np.ndarray) -> np.ndarray:
     """(n, 3) closest point to `point` (3,) on each triangle `tri` (n, 3, 3), any

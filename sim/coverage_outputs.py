@@ -158,7 +158,7 @@ class CoverageBatch:
         folder of the user's own is refused, naming `flag`) and return coverage.json's
         document. pictures=False: no .png, recorded as not asked for; report=False: no
         report.html (the review page, sim.report)."""
-        from larynx_sim.analysis.report_page import REPORT_FILE
+        from larynx_sim.analysis.report_params import REPORT_FILE
 
         with staged_folder(out, flag) as staging:
             made = {}
@@ -184,12 +184,13 @@ def write_review_page(folder: Path) -> str | None:
     """Write folder/report.html (the review page, sim.report); the reason where it failed.
     Inside the staging folder, so the page lands with the run; a failure of the page
     never costs the runs."""
-    from larynx_sim.sim.report import REPORT, write_report
+    from larynx_sim.analysis.report_params import REPORT_FILE
+    from larynx_sim.sim.report import write_report
 
     try:
         write_report(folder)
     except Exception as exc:  # noqa: BLE001 -- any failure of the page: the computed runs still count
-        (folder / REPORT).unlink(missing_ok=True)
+        (folder / REPORT_FILE).unlink(missing_ok=True)
         return f"the review page failed ({type(exc).__name__}: {' '.join(str(exc).split())}); " \
                f"`larynx-sim report DIR` tries again"
     return None

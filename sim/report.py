@@ -26,17 +26,14 @@ from larynx_sim.analysis import report_page, report_sections
 from larynx_sim.analysis.coverage_map import read_coverage_map
 from larynx_sim.analysis.report_figures import run_label
 from larynx_sim.analysis.report_mesh import decimate, face_states
+from larynx_sim.analysis.report_params import MAX_DRAWN_POSES, MAX_FACES, MAX_FACES_RANGE, REPORT_FILE
 from larynx_sim.analysis.report_sections import MapRun, TissueMaps
 from larynx_sim.models.atomic_files import atomic_write_text
 from larynx_sim.models.errors import InputFileError, LarynxSimError, ParameterError
 from larynx_sim.models.instrument_choice import run_stem
 
-REPORT = report_page.REPORT_FILE
 DESIGNS = "designs"  # DIR/designs/<NN>_<label>.toml of a sweep
 KINDS = {"coverage": "coverage.json", "sweep": "sweep.json", "phantom": "phantom.json"}
-MAX_FACES = 20_000  # per anatomy on the page: the WebGL view of 38,400 faces opened 0.5 s slower
-MAX_FACES_RANGE = (1_000, 1_000_000)
-MAX_DRAWN_POSES = 1_000  # tip poses drawn as arrows (about 0.8 KB each on the page); more are thinned
 _MEDIA_DEPTH, _MEDIA_MAX = 3, 200  # how deep and how many videos and stills are looked for
 _SKIP_FOLDERS = {"jobs", DESIGNS}
 
@@ -74,10 +71,10 @@ def _document(path: Path) -> dict:
 
 def _entry_pose(source: str) -> tuple[tuple[np.ndarray, np.ndarray], ...] | str:
     """The anatomy's entry pose ((point, direction),), or why it is not drawn."""
-    from larynx_sim.models.anatomy_io import load_anatomy
+    from larynx_sim.sim.scene_builder import SceneDescription, load_scene_anatomy
 
-    try:
-        anatomy = load_anatomy(source)
+    try:  # the per-process cache: coverage and sweep write the page after loading it
+        anatomy = load_scene_anatomy(SceneDescription(anatomy=source))
     except (LarynxSimError, OSError) as exc:
         return f"entry pose of {source} not drawn: {' '.join(str(exc).split())}"
     return ((np.asarray(anatomy.entry_point, float), np.asarray(anatomy.entry_direction, float)),)
@@ -263,12 +260,19 @@ def _tip_poses(folder: Path) -> tuple | None:
 
 def report_html(folder: str | os.PathLike, max_faces: int = MAX_FACES) -> tuple[str, str, tuple[str, ...]]:
     """The page of `folder` (its kind, the HTML, notes), nothing written."""
+    return _report(folder, max_faces)[:3]
+
+
+def _report(folder: str | os.PathLike, max_faces: int) -> tuple[str, str, tuple[str, ...], dict[str, str]]:
+    """The page of `folder`: its kind, the HTML, notes, and the files it links that go
+    beside it (a sweep's design TOMLs: path relative to `folder` -> text)."""
     if not MAX_FACES_RANGE[0] <= max_faces <= MAX_FACES_RANGE[1]:
         raise ParameterError(f"--max-faces {max_faces} is not allowed: must be in [{MAX_FACES_RANGE[0]}, "
                              f"{MAX_FACES_RANGE[1]}] (faces per anatomy on the page)")
     folder = Path(folder)
     kind = folder_kind(folder)
     document = _document(folder / KINDS[kind])
+    beside = {}
     try:
         if kind == "coverage":
             several = len(document["parameters"].get("seeds", [])) > 1
@@ -279,7 +283,9 @@ def report_html(folder: str | os.PathLike, max_faces: int = MAX_FACES) -> tuple[
             title = f"Coverage: {', '.join(dict.fromkeys(r['anatomy'] for r in document['runs']))}"
         elif kind == "sweep":
             maps, missing, design_runs = _sweep_maps(folder, document, max_faces)
-            body = report_sections.sweep_body(document, {k: v[0] for k, v in design_tomls(document).items()},
+            tomls = design_tomls(document)
+            beside = dict(tomls.values())
+            body = report_sections.sweep_body(document, {label: toml[0] for label, toml in tomls.items()},
                                               _job_links(folder, document),
                                               find_media(folder, skip=document.get("plots", [])),
                                               maps, missing, design_runs)
@@ -295,16 +301,16 @@ def report_html(folder: str | os.PathLike, max_faces: int = MAX_FACES) -> tuple[
         raise InputFileError(f"{str(folder / KINDS[kind])!r} lacks what a {kind} document holds "
                              f"({type(exc).__name__}: {exc}): was it written by this larynx-sim?") from None
     html = report_page.page(title, report_sections.subtitle(kind, document), body)
-    return kind, html, maps.notes if maps else ()
+    return kind, html, maps.notes if maps else (), beside
 
 
 def write_report(folder: str | os.PathLike, max_faces: int = MAX_FACES) -> ReportResult:
     """Write `folder`/report.html (atomically; a sweep's design TOMLs beside it, which the
     page links) and return what was written."""
-    kind, html, notes = report_html(folder, max_faces)
-    if kind == "sweep":
+    kind, html, notes, beside = _report(folder, max_faces)
+    if beside:
         (Path(folder) / DESIGNS).mkdir(exist_ok=True)
-        for relative, text in design_tomls(_document(Path(folder) / KINDS[kind])).values():
-            atomic_write_text(Path(folder) / relative, text)
-    path = atomic_write_text(Path(folder) / REPORT, html)
+    for relative, text in beside.items():
+        atomic_write_text(Path(folder) / relative, text)
+    path = atomic_write_text(Path(folder) / REPORT_FILE, html)
     return ReportResult(path, kind, path.stat().st_size, notes)

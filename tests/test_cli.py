@@ -418,6 +418,13 @@ def test_a_bad_mujoco_gl_is_bad_input_not_our_failure(tmp_path):
     assert "internal error" not in result.stderr
 
 
+def test_the_command_line_starts_without_mujoco_or_plotly():
+    code = ("import sys; from larynx_sim.sim.cli import build_parser; build_parser(); "
+            "print(sorted(m for m in ('mujoco', 'plotly') if m in sys.modules))")
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert result.stdout.strip() == "[]"
+
+
 def test_a_failing_review_page_keeps_the_runs(capsys, tmp_path, monkeypatch, phantom_scenes):
     from larynx_sim.sim import coverage_picture, report
 

@@ -151,8 +151,7 @@ def _render_scene(args: argparse.Namespace, design, calibration) -> int:
         covered, _ = coverage_mask(args.coverage, anatomy.name, fiber, len(anatomy.scored.faces))
     built = build(description)
     where = f"{trajectory.name}, {fiber}, {camera} camera, mujoco {mujoco.__version__}"
-    with SceneRenderer(built, width, height, camera=camera, beam=not args.no_beam, coverage=covered,
-                       beam_axis=parse_instrument(fiber).beam_axis) as renderer:
+    with SceneRenderer(built, width, height, camera=camera, beam=not args.no_beam, coverage=covered) as renderer:
         if args.still is not None:
             return _write_still(args, built, trajectory, time_s, calibration, renderer, where)
         bar = _progress(args, len(frame_times(trajectory, fps)), "render", "frame")

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from larynx_sim.sim.report import MAX_FACES, MAX_FACES_RANGE, REPORT
+from larynx_sim.analysis.report_params import MAX_FACES, MAX_FACES_RANGE, REPORT_FILE
 
 
 def cmd_report(args: argparse.Namespace) -> int:
@@ -21,7 +21,7 @@ def cmd_report(args: argparse.Namespace) -> int:
 def register(subparsers) -> None:
     p = subparsers.add_parser(
         "report", help="write DIR/report.html: the design-review page of a coverage, sweep or phantom folder",
-        description=f"Write DIR/{REPORT}, one self-contained page (plotly.js inside, works offline) of a results "
+        description=f"Write DIR/{REPORT_FILE}, one self-contained page (plotly.js inside, works offline) of a results "
                     "folder: for coverage, the table per anatomy, fiber and region, the steerable/traditional "
                     "ratio, the convergence, the sampler's rejections and an interactive 3D tissue map of each "
                     "run; for a sweep, the sortable design table, the parameter plots and the Pareto front "

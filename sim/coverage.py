@@ -31,7 +31,7 @@ import time
 import numpy as np
 
 from larynx_sim.models.errors import ParameterError
-from larynx_sim.models.instrument_choice import Instrument, parse_instrument
+from larynx_sim.models.instrument_choice import parse_instrument
 from larynx_sim.models.run_limits import CONFIG_RAYS as _CONFIG_RAYS
 from larynx_sim.models.run_limits import LIMITS, SEED_END
 from larynx_sim.sim.ray_stage import cast_coverage
@@ -158,13 +158,6 @@ def _camera_pass(built, reached: np.ndarray, cameras: np.ndarray, params: Covera
                        params.backend)
 
 
-def beam_axis(instrument: str | Instrument) -> np.ndarray | None:
-    """The beam axis of `instrument` in its tip frame; None for the tip's +z (straight
-    beams keep the ray stream they always had)."""
-    chosen = parse_instrument(instrument)
-    return chosen.beam_axis if chosen.beam_offset else None
-
-
 def _rays(built, tips: np.ndarray, cameras: np.ndarray, params: CoverageParams, half_angle: float):
     """Laser pass (with the strict camera check) and the paper camera pass."""
     scored = built.anatomy.scored
@@ -178,7 +171,7 @@ def _rays(built, tips: np.ndarray, cameras: np.ndarray, params: CoverageParams, 
     try:
         stage = cast_coverage(engine, tips, cameras, params.rays, half_angle, params.laser_range, endoscope,
                               np.random.default_rng(np.random.SeedSequence([params.seed, 1])), camera_check=check,
-                              beam_axis=beam_axis(built.description.instrument))
+                              beam_axis=parse_instrument(built.description.instrument).beam_axis)
     finally:
         if check is not None:
             check.close()

@@ -66,7 +66,7 @@ from larynx_sim.models.reach_params import (  # noqa: F401 (re-exported: the pla
     ReachParams,
 )
 from larynx_sim.models.reach_target import ReachTarget
-from larynx_sim.sim.coverage import beam_axis, protocol_description
+from larynx_sim.sim.coverage import protocol_description
 from larynx_sim.sim.ray_stage import cast_coverage
 from larynx_sim.sim.rays import EmbreeRayEngine, max_edge_lengths
 from larynx_sim.sim.scene_builder import BuiltScene, SceneDescription, build, with_instrument
@@ -400,7 +400,7 @@ def _fraction(body: BodyScene, geometry: _TargetGeometry, pool: _Pool, instrumen
     stage = cast_coverage(body.engine, pool.tips[idx], pool.cameras[idx], params.rays, cone / 2.0,
                           params.laser_range, body.built.description.endoscope, rng,
                           candidate_radius=candidates,
-                          beam_axis=beam_axis(instrument))
+                          beam_axis=parse_instrument(instrument).beam_axis)
     seen = float(geometry.areas[geometry.mask & (stage.seen_hits > 0)].sum()) / geometry.area
     lased = float(geometry.areas[geometry.mask & (stage.hits > 0)].sum()) / geometry.area
     return seen, lased, len(idx)

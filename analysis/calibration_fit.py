@@ -4,7 +4,7 @@ angles and set it beside what the simulator predicts.
 Input: a CSV table `trial,dl_mm,phi_deg`, one row per photo (several trials of the
 same displacements). The fit is ordinary least squares over every row; the slope a
 becomes the calibration's tendon gain and the intercept b its pre-curvature
-(models.calibration). Each distinct displacement gets the mean and sample standard
+(models.sheath.calibration). Each distinct displacement gets the mean and sample standard
 deviation over its rows, and the nominal simulator's prediction there, analytic
 (Swaney model) and MuJoCo (settled), with residual = measured mean - prediction; the
 calibrated MuJoCo sheath's angle shows that the calibration reproduces the fit.
@@ -22,11 +22,11 @@ from typing import Callable, Protocol
 import numpy as np
 
 from larynx_sim.analysis.tables import format_table
-from larynx_sim.models.calibration import TendonCalibration
-from larynx_sim.models.csv_table import read_csv_table
-from larynx_sim.models.design import Design
 from larynx_sim.models.errors import ParameterError
-from larynx_sim.models.kinematics import SheathKinematics
+from larynx_sim.models.files.csv_table import read_csv_table
+from larynx_sim.models.sheath.calibration import TendonCalibration
+from larynx_sim.models.sheath.design import Design
+from larynx_sim.models.sheath.kinematics import SheathKinematics
 
 COLUMNS = ("trial", "dl_mm", "phi_deg")
 _DIGITS = 6  # rounding of reported numbers: stable JSON, far below the bench's accuracy
@@ -34,7 +34,7 @@ _SAME_DL_MM = 1e-6  # displacements closer than this [mm] count as one
 
 
 class SettlesSheath(Protocol):
-    """What the report needs of a simulated sheath (sim.sheath_sim.SheathSimulator):
+    """What the report needs of a simulated sheath (sim.physics.sheath_sim.SheathSimulator):
     settle(dl [m]) -> an equilibrium with `bend_angle` [rad]."""
 
     def settle(self, displacement: float): ...
@@ -120,7 +120,7 @@ def calibration_report(measurements: Measurements, design: Design,
                        simulator: Callable[[Design], SettlesSheath]) -> tuple[dict, TendonCalibration]:
     """The fit, per-displacement statistics and predictions (mm, deg), and the
     calibration it gives. simulator(design): the MuJoCo sheath of a design (the caller
-    passes sim.sheath_sim.SheathSimulator: this layer runs no simulation of its own)."""
+    passes sim.physics.sheath_sim.SheathSimulator: this layer runs no simulation of its own)."""
     m = measurements
     fit = fit_line(m.displacement, m.angle)
     calibration = calibration_from_fit(fit, design, source=Path(m.source).name)

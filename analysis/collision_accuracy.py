@@ -17,7 +17,7 @@ import mujoco
 import numpy as np
 from scipy.spatial import cKDTree
 
-from larynx_sim.models.anatomy import TriangleMesh
+from larynx_sim.models.anatomy.surfaces import TriangleMesh, closest_points_on_triangles
 from larynx_sim.models.mjcf_defaults import COLLISION_GROUP
 
 
@@ -66,33 +66,6 @@ def collision_cylinders(model: mujoco.MjModel, prefix: str) -> np.ndarray:
                      and model.body(model.geom_bodyid[i]).name.startswith(prefix)])
 
 
-def closest_on_triangles(p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
-    """Closest point to each p on triangle (a, b, c), all (n, 3) [m] (Ericson, Real-Time
-    Collision Detection, 5.1.5, vectorised)."""
-    ab, ac, ap = b - a, c - a, p - a
-    d1, d2 = np.einsum("ij,ij->i", ab, ap), np.einsum("ij,ij->i", ac, ap)
-    bp = p - b
-    d3, d4 = np.einsum("ij,ij->i", ab, bp), np.einsum("ij,ij->i", ac, bp)
-    cp = p - c
-    d5, d6 = np.einsum("ij,ij->i", ab, cp), np.einsum("ij,ij->i", ac, cp)
-    va, vb, vc = d3 * d6 - d5 * d4, d5 * d2 - d1 * d6, d1 * d4 - d3 * d2
-    with np.errstate(divide="ignore", invalid="ignore"):
-        denom = va + vb + vc
-        v, w = vb / denom, vc / denom
-        out = a + ab * v[:, None] + ac * w[:, None]  # inside the face
-        t_ab, t_ac = d1 / (d1 - d3), d2 / (d2 - d6)
-        t_bc = (d4 - d3) / ((d4 - d3) + (d5 - d6))
-    cases = [  # later rules win: vertex regions last
-        ((vc <= 0) & (d1 >= 0) & (d3 <= 0), a + ab * t_ab[:, None]),
-        ((vb <= 0) & (d2 >= 0) & (d6 <= 0), a + ac * t_ac[:, None]),
-        ((va <= 0) & (d4 - d3 >= 0) & (d5 - d6 >= 0), b + (c - b) * t_bc[:, None]),
-        ((d1 <= 0) & (d2 <= 0), a), ((d3 >= 0) & (d4 <= d3), b), ((d6 >= 0) & (d5 <= d6), c),
-    ]
-    for mask, value in cases:
-        out = np.where(mask[:, None], value, out)
-    return out
-
-
 class SurfaceSide:
     """Which side of an open, consistently oriented surface points are on."""
 
@@ -135,7 +108,7 @@ class SurfaceSide:
         _, cand = self.tree.query(points, k=self.candidates)
         p = np.repeat(points, self.candidates, axis=0)
         tri = self.vertices[self.faces[cand.ravel()]]
-        closest = closest_on_triangles(p, tri[:, 0], tri[:, 1], tri[:, 2]).reshape(len(points), self.candidates, 3)
+        closest = closest_points_on_triangles(p, tri).reshape(len(points), self.candidates, 3)
         dist = np.linalg.norm(closest - points[:, None, :], axis=2)
         best = dist.argmin(axis=1)
         rows = np.arange(len(points))

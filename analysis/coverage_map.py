@@ -13,6 +13,7 @@ target folder and renamed into place, so nothing is half-written. Inside, everyt
 
 from __future__ import annotations
 
+import base64
 from collections.abc import Mapping, Sequence
 import csv
 from dataclasses import dataclass
@@ -22,14 +23,15 @@ from pathlib import Path
 import numpy as np
 from plyfile import PlyData, PlyElement, PlyListProperty, PlyParseError
 
-from larynx_sim.models.anatomy import TriangleMesh, face_mask
-from larynx_sim.models.atomic_files import atomic_write_bytes
+from larynx_sim.models.anatomy.surfaces import TriangleMesh, face_mask
 from larynx_sim.models.errors import InputFileError, ParameterError
+from larynx_sim.models.files.atomic_files import atomic_write_bytes
 from larynx_sim.models.units import M_PER_MM
 
 CM2_PER_M2 = 1.0e4  # 1 m^2 = (100 cm)^2
+JOBS = "jobs"  # a sweep folder's per-job files, DIR/jobs/<key>.json, each with its `face_map`
 # Face colours of the PLY map [0-255]: covered faces green, the rest tissue pink
-# (models.tissue_spec.TISSUE_RGBA, 0.85 0.55 0.52).
+# (models.anatomy.tissue_spec.TISSUE_RGBA, 0.85 0.55 0.52).
 COVERED_RGB = (40, 190, 70)
 TISSUE_RGB = (217, 140, 133)
 
@@ -242,3 +244,26 @@ def read_coverage_ply(path: str | Path) -> np.ndarray:
     """(F,) bool: the per-face `covered` property of a triangle PLY (binary or ascii), as
     written by analysis.coverage_map.write_coverage_ply."""
     return _face_field(_read_ply(path), "covered", str(path)) != 0
+
+
+def _bits(mask: np.ndarray) -> str:
+    return base64.b64encode(np.packbits(np.asarray(mask, dtype=bool)).tobytes()).decode("ascii")
+
+
+def face_map(reached: np.ndarray, covered: np.ndarray) -> dict:
+    """A job's map, small enough to store and send back: the face count and the (F,)
+    reached (laser hits) and covered (the protocol's) masks, np.packbits, base64 (a
+    60,000-face scan: 10 KB a mask)."""
+    return {"faces": int(len(reached)), "reached": _bits(reached), "covered": _bits(covered)}
+
+
+def map_masks(entry_map: dict) -> tuple[np.ndarray, np.ndarray]:
+    """(reached, covered) (F,) bool of a stored `face_map`; ValueError where it is damaged."""
+    faces = int(entry_map["faces"])
+    masks = []
+    for name in ("reached", "covered"):
+        bits = np.frombuffer(base64.b64decode(entry_map[name], validate=True), dtype=np.uint8)
+        if len(bits) != (faces + 7) // 8:
+            raise ValueError(f"map {name}: {len(bits)} bytes for {faces} faces")
+        masks.append(np.unpackbits(bits, count=faces).astype(bool))
+    return masks[0], masks[1]

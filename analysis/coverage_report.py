@@ -13,7 +13,7 @@ import math
 import numpy as np
 
 from larynx_sim.analysis.tables import format_table
-from larynx_sim.models.instrument_choice import instrument_order, parse_instrument
+from larynx_sim.models.endoscope.instrument_choice import instrument_order, parse_instrument
 
 MEASURES = ("laser", "paper", "strict")
 RUN_COLUMNS = ["anatomy", "fiber", "protocol", "configs", "rays_per_config", "seed", "area_cm2", "laser_cm2",

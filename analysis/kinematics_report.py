@@ -8,8 +8,8 @@ import math
 import numpy as np
 
 from larynx_sim.analysis.tables import format_table
-from larynx_sim.models.design import Design
-from larynx_sim.models.kinematics import SheathKinematics
+from larynx_sim.models.sheath.design import Design
+from larynx_sim.models.sheath.kinematics import SheathKinematics
 from larynx_sim.models.units import m_to_mm, rad_to_deg
 
 _DIGITS = 6  # rounding of reported numbers: stable JSON, far below the model's accuracy
@@ -37,7 +37,7 @@ def _deg(value_rad: float) -> float:
 def kinematics_report(design: Design, step: float = 0.1e-3, simulator=None) -> dict:
     """Analytic figures and the bend curve at `step` [m] increments of tendon displacement.
 
-    With a `simulator` of the same design (sim.sheath_sim.SheathSimulator, given by the
+    With a `simulator` of the same design (sim.physics.sheath_sim.SheathSimulator, given by the
     caller: this layer runs no simulation itself), each step also gets `phi_sim_deg`
     (MuJoCo's settled bend) and `tip_error_mm` (distance between MuJoCo's `fiber_tip`
     and the analytic tip).

@@ -19,9 +19,9 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from larynx_sim.models.csv_table import read_csv_table
 from larynx_sim.models.errors import InputFileError, ParameterError
-from larynx_sim.models.input_files import read_text
+from larynx_sim.models.files.csv_table import read_csv_table
+from larynx_sim.models.files.input_files import read_text
 
 MIN_PAIRS = 4
 POINT_COLUMNS = ("x_mm", "y_mm", "z_mm")

@@ -1,4 +1,4 @@
-"""The PNG plots of a design study (sim.sweep writes them into its folder), from its
+"""The PNG plots of a design study (sim.studies.sweep writes them into its folder), from its
 sweep.json document: `coverage_vs_<key>.png`, the mean objective over anatomies and seeds
 against each swept key (error bars their standard deviation), and `pareto_<fiber
 slug>.png`, the mean objective against the mechanical cost (tendon force at closure [N];
@@ -9,8 +9,8 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from larynx_sim.models.atomic_files import atomic_path
-from larynx_sim.models.instrument_choice import parse_instrument
+from larynx_sim.models.endoscope.instrument_choice import parse_instrument
+from larynx_sim.models.files.atomic_files import atomic_path
 
 
 def _figure():

@@ -15,12 +15,12 @@ tissue's through a higher geom priority (the endoscope-tissue contacts keep MuJo
   a link arriving fast (the tip moves up to ~0.9 mm in one step when the tendon is at
   its force limit) is stopped before it goes in, and a link resting on the wall never
   loses its contact for a step (it would spring in by its elastic preload). It is
-  applied by sim.controller to its physics copy of the model, not here: the kinematic
+  applied by sim.physics.controller to its physics copy of the model, not here: the kinematic
   collision checks of the coverage protocols count every contact MuJoCo reports.
 - noslip (10 iterations), physics copy only: friction that holds, so a tip pressed on
   the wall stops instead of sliding slowly to rest.
-Measured over 2,000 random targets x 20 steps (sim.bench.physics_contact_sweep), with the
-sheath's in-scene tuning (models.sheath_spec): deepest overlap 0.000 mm on phantom-1,
+Measured over 2,000 random targets x 20 steps (sim.bench.suite.physics_contact_sweep), with the
+sheath's in-scene tuning (models.sheath.sheath_spec): deepest overlap 0.000 mm on phantom-1,
 larynx2_c2, larynx5_c1 and larynx3_c1, 0.167 mm on TCGA-BA-4077; a 0.3 mm margin left
 0.22-0.42 mm on larynx2_c2 and TCGA-BA-4077. Settle after a tendon or roll step with the
 tip on phantom-1's wall: 71, 360 and 339 steps (tendon 0 to 0.85 and 1.70 mm, roll 90

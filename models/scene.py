@@ -13,18 +13,18 @@ from collections.abc import Sequence
 import mujoco
 import numpy as np
 
-from larynx_sim.models.actuation import ActuationUnit
-from larynx_sim.models.anatomy import Anatomy, TriangleMesh
-from larynx_sim.models.design import Design
-from larynx_sim.models.endoscope_kinematics import base_pose
-from larynx_sim.models.endoscope_spec import EndoscopeDesign, build_endoscope_spec
-from larynx_sim.models.instrument_choice import instrument_body
-from larynx_sim.models.instrument_mount import InstrumentMount
-from larynx_sim.models.kinematics import SheathKinematics
+from larynx_sim.models.anatomy.surfaces import Anatomy, TriangleMesh
+from larynx_sim.models.anatomy.tissue_spec import build_tissue_spec
+from larynx_sim.models.endoscope.endoscope_kinematics import base_pose
+from larynx_sim.models.endoscope.endoscope_spec import EndoscopeDesign, build_endoscope_spec
+from larynx_sim.models.endoscope.instrument_choice import instrument_body, parse_instrument
+from larynx_sim.models.endoscope.instrument_mount import InstrumentMount
 from larynx_sim.models.mjcf_defaults import new_spec
-from larynx_sim.models.sheath_spec import IN_SCENE_HINGE_STEPS, SheathModelOptions, build_sheath_spec
-from larynx_sim.models.tissue_spec import build_tissue_spec
-from larynx_sim.models.traditional_fiber_spec import build_traditional_fiber_spec
+from larynx_sim.models.sheath.actuation import ActuationUnit
+from larynx_sim.models.sheath.design import Design
+from larynx_sim.models.sheath.kinematics import SheathKinematics
+from larynx_sim.models.sheath.sheath_spec import IN_SCENE_HINGE_STEPS, SheathModelOptions, build_sheath_spec
+from larynx_sim.models.sheath.traditional_fiber_spec import build_traditional_fiber_spec
 
 TIMESTEP = 1e-3
 # Straight tube behind the instrument's base frame [m]: reaches back into the channel
@@ -52,7 +52,7 @@ def build_instrument_spec(instrument: str, design: Design) -> mujoco.MjSpec:
     body = instrument_body(instrument)
     if body == "steerable":
         # Physics in the tissue: hinges at IN_SCENE_HINGE_STEPS and the tendon at the motor's pull
-        # (models.sheath_spec docstring).
+        # (models.sheath.sheath_spec docstring).
         unit = ActuationUnit(sheath=design.sheath)
         spec = build_sheath_spec(design, SheathModelOptions(timestep=TIMESTEP, base_length=INSTRUMENT_BASE_LENGTH,
                                                             mount=mount, hinge_steps=IN_SCENE_HINGE_STEPS,
@@ -68,12 +68,12 @@ def build_scene(anatomy: Anatomy, hulls: Sequence[TriangleMesh], instrument: str
     """Tissue, endoscope placed at the anatomy's entry pose, instrument in its channel.
 
     The endoscope's `base` is placed as the lab framework places it
-    (models.endoscope_kinematics.base_pose): `base_offset` behind the entry point on
+    (models.endoscope.endoscope_kinematics.base_pose): `base_offset` behind the entry point on
     the entry axis, its roll zero from the minimal rotation of world z onto that axis
     turned by 90 deg. The +-100 deg roll range is counted from that zero. No keyframe
-    yet: `sim.scene_builder` adds `start` once the joint layout is known.
+    yet: `sim.scene.builder` adds `start` once the joint layout is known.
     """
-    spec = new_spec(f"{anatomy.name}_{instrument.replace(':', '')}", TIMESTEP)
+    spec = new_spec(f"{anatomy.name}_{parse_instrument(instrument).slug}", TIMESTEP)
     spec.visual.map.znear = 0.001
     spec.visual.global_.offwidth = 1280
     spec.visual.global_.offheight = 960

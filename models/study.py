@@ -2,7 +2,7 @@
 coverage protocol, and (for `optimize`) which ranges to search.
 
 A study file is TOML with lengths in mm and angles in deg, as in a design file
-(models.design); inside, the designs are SI::
+(models.sheath.design); inside, the designs are SI::
 
     [study]
     name = "notch-study"        # default: the file's name without .toml; letters, digits, . _ -
@@ -33,7 +33,7 @@ Rules:
   (see `design_keys`). A key may be quoted ("sheath.n_notches"), dotted
   (sheath.n_notches) or in a sub-table ([grid.sheath]).
 - Every design, grid point or explicit, is applied over the protocol's base design, as
-  `coverage` does: models.design.LAB_DESIGN for "paper", Design() for "strict". Values
+  `coverage` does: models.sheath.design.LAB_DESIGN for "paper", Design() for "strict". Values
   go through the design file's parser: its units, checks and messages.
 - `designs`: the grid points in file order (the first key varies slowest), labelled
   "n_notches=8, notch_height_mm=0.15" (the whole "table.key" where two tables share a
@@ -63,14 +63,14 @@ from typing import Any
 
 import tomli_w
 
-from larynx_sim.models.anatomy import REGION_NAMES
-from larynx_sim.models.anatomy_io import TOML_NAME
-from larynx_sim.models.design import LAB_DESIGN, Design, design_from_toml
+from larynx_sim.models.anatomy.loader import TOML_NAME
+from larynx_sim.models.anatomy.phantom import PHANTOM_NAMES
+from larynx_sim.models.anatomy.surfaces import REGION_NAMES
+from larynx_sim.models.endoscope.instrument_choice import INSTRUMENT_HELP, parse_instrument
 from larynx_sim.models.errors import ParameterError
-from larynx_sim.models.input_files import parse_toml, read_text
-from larynx_sim.models.instrument_choice import INSTRUMENT_HELP, parse_instrument
-from larynx_sim.models.phantom import PHANTOM_NAMES
+from larynx_sim.models.files.input_files import parse_toml, read_text
 from larynx_sim.models.run_limits import CONFIG_RAYS, LIMITS, SEED_END, STUDY_RUNS
+from larynx_sim.models.sheath.design import LAB_DESIGN, Design, design_from_toml
 
 TABLES = ("study", "grid", "design", "search")
 STUDY_KEYS = ("name", "protocol", "configs", "rays", "seeds", "fibers", "anatomies", "target_regions")
@@ -328,7 +328,7 @@ def _choices(value: Any, allowed: tuple[str, ...], where: str, empty: bool = Fal
 
 
 def _fibers(value: Any, where: str) -> tuple[str, ...]:
-    """A non-empty list of instruments (models.instrument_choice: "steerable",
+    """A non-empty list of instruments (models.endoscope.instrument_choice: "steerable",
     "traditional", "angled:30"), canonical names, each once."""
     if not isinstance(value, list) or not value:
         raise ParameterError(f"{where} = {value!r} is not allowed: must be a non-empty list of: {INSTRUMENT_HELP}")
@@ -543,5 +543,5 @@ def study_from_toml(text: str, source: str = "<string>", shared_root: Path | Non
 def load_study(path: str | Path, shared_root: Path | None = None) -> Study:
     """Read a study file; relative anatomy folders are relative to it. Designs are not
     warned about one by one (a study spans the feasible edge on purpose): `sweep` and
-    `optimize` assess each (models.feasibility) and report the reasons in their table."""
+    `optimize` assess each (models.sheath.feasibility) and report the reasons in their table."""
     return study_from_toml(read_text(path, "study file"), str(path), shared_root, Path(path).parent)

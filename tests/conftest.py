@@ -8,7 +8,8 @@ os.environ.setdefault("MUJOCO_GL", "egl")  # mujoco picks its GL backend at its 
 
 import pytest  # noqa: E402
 
-from larynx_sim.models.design import Design, SheathDesign
+from larynx_sim.models.sheath.design import Design, SheathDesign
+from tests.paths import SCANS
 
 # A second design for the agreement tests: fewer, taller notches, shorter spacing.
 SECOND_SHEATH = SheathDesign(n_notches=6, notch_height=0.25e-3, notch_spacing=1.0e-3)
@@ -77,7 +78,7 @@ def _private_cache(tmp_path_factory):
     keyed like the user's (the wall or solid, the parameters, the CoACD version, the
     cache format), so a change to any of those builds new ones; a change to how hulls
     or volumes are made that keeps the format must bump CACHE_FORMAT there
-    (models.convex_decomposition, models.tissue_volume), and .ci/run starts from an
+    (models.anatomy.convex_decomposition, models.anatomy.tissue_volume), and .ci/run starts from an
     empty cache. Tests of the cache itself point LARYNX_SIM_CACHE at a tmp_path of
     their own (monkeypatch)."""
     import os
@@ -95,13 +96,12 @@ def _private_cache(tmp_path_factory):
 def phantom_scenes(_private_cache):
     """phantom-1 with each instrument, built once (the hulls come from the test cache,
     decomposed on the first run on this machine)."""
-    from larynx_sim.sim.scene_builder import SceneDescription, build
+    from larynx_sim.sim.scene.builder import SceneDescription, build
 
     return {instrument: build(SceneDescription(anatomy="phantom-1", instrument=instrument))
             for instrument in ("steerable", "traditional")}
 
 
-SCANS = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "larynx"
 
 
 @pytest.fixture(scope="session")
@@ -109,7 +109,7 @@ def scan_scenes(_private_cache):
     """larynx3_c1 (a real scan from ../shared) with each instrument; skipped without it."""
     if not (SCANS / "larynx3_c1" / "tissue.stl").exists():
         pytest.skip("shared scans not available (../shared/data/larynx)")
-    from larynx_sim.sim.scene_builder import SceneDescription, build
+    from larynx_sim.sim.scene.builder import SceneDescription, build
 
     return {instrument: build(SceneDescription(anatomy=str(SCANS / "larynx3_c1"), instrument=instrument))
             for instrument in ("steerable", "traditional")}

@@ -16,9 +16,10 @@ import zipfile
 
 import pytest
 
+from tests.paths import ROOT
+
 pytestmark = pytest.mark.packaging
 
-ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = {"models": "larynx_sim/models", "sim": "larynx_sim/sim", "analysis": "larynx_sim/analysis"}
 # Left out of the copy: at the top, what is not source; anywhere, compiled files.
 _TOP_LEFT_OUT = {".git", ".ci-venv", ".venv", "venv", "build", "dist", "results", "shared", ".pytest_cache",
@@ -83,14 +84,14 @@ def test_wheel_holds_every_module_of_the_source_folders(wheel):
     assert not missing, f"not in the wheel: {missing}"
     for target in PACKAGES.values():
         assert f"{target}/__init__.py" in names
-    assert "larynx_sim/sim/commands/__init__.py" in names
+    assert "larynx_sim/sim/cli/commands/__init__.py" in names
 
 
 def test_wheel_holds_the_package_data(wheel):
     names = set(wheel.namelist())
-    trajectories = sorted(p.name for p in (ROOT / "sim" / "trajectories").glob("*.toml"))
-    assert trajectories, "sim/trajectories/ has no .toml files"
-    missing = [t for t in trajectories if f"larynx_sim/sim/trajectories/{t}" not in names]
+    trajectories = sorted(p.name for p in (ROOT / "sim" / "physics" / "trajectories").glob("*.toml"))
+    assert trajectories, "sim/physics/trajectories/ has no .toml files"
+    missing = [t for t in trajectories if f"larynx_sim/sim/physics/trajectories/{t}" not in names]
     assert not missing, f"trajectories not in the wheel: {missing}"
     assets = [f"larynx_sim/analysis/assets/plotly-report.{kind}" for kind in ("min.js", "json", "LICENSE")]
     assert [a for a in assets if a not in names] == [], "the review page's plotly.js is not in the wheel"
@@ -99,4 +100,4 @@ def test_wheel_holds_the_package_data(wheel):
 def test_wheel_installs_the_command(wheel):
     (entry_points,) = [n for n in wheel.namelist() if n.endswith(".dist-info/entry_points.txt")]
     text = wheel.read(entry_points).decode()
-    assert "[console_scripts]" in text and "larynx-sim = larynx_sim.sim.cli:main" in text
+    assert "[console_scripts]" in text and "larynx-sim = larynx_sim.sim.cli.main:main" in text

@@ -41,15 +41,20 @@ _PLY_COMMENTS = ("larynx-sim coverage map",
                  "quality: hits again, as float, read by MeshLab as face quality",
                  "red green blue: covered faces green, the others tissue pink")
 _PLY_VERTEX_DTYPE = np.dtype([("x", "<f4"), ("y", "<f4"), ("z", "<f4")])
-_PLY_FACE_DTYPE = np.dtype([("vertex_indices", "<i4", (3,)), ("hits", "<i4"), ("covered", "u1"),
-                            ("quality", "<f4"), ("red", "u1"), ("green", "u1"), ("blue", "u1")])
+_PLY_FACE_FIELDS = [("vertex_indices", "<i4", (3,)), ("hits", "<i4"), ("covered", "u1"),
+                    ("quality", "<f4"), ("red", "u1"), ("green", "u1"), ("blue", "u1")]
+# The incidence counts of a coverage run (analysis.coverage_estimate), where the map has them.
+_INCIDENCE_COMMENT = ("configs: configurations whose laser reached the face; counted: of those, the ones "
+                      "that count under the run's protocol")
+_INCIDENCE_FIELDS = [("configs", "<i4"), ("counted", "<i4")]
 
 
 @dataclass(frozen=True)
 class CoverageMap:
     """A coverage map read back: vertices (V, 3) [m], faces (F, 3) vertex indices, hits
-    (F,) integers, covered (F,) bool; quality (F,) float and rgb (F, 3) uint8 [0-255] as
-    stored, None where the file has none."""
+    (F,) integers, covered (F,) bool; quality (F,) float, rgb (F, 3) uint8 [0-255] and
+    the incidence counts configs and counted (F,) integers as stored, None where the file
+    has none."""
 
     vertices: np.ndarray
     faces: np.ndarray
@@ -57,50 +62,59 @@ class CoverageMap:
     covered: np.ndarray
     quality: np.ndarray | None
     rgb: np.ndarray | None
+    configs: np.ndarray | None = None
+    counted: np.ndarray | None = None
 
 
-def _face_hits(hits: np.ndarray, n_faces: int) -> np.ndarray:
-    arr = np.asarray(hits)
+def _face_counts(values: np.ndarray, n_faces: int, name: str = "hits") -> np.ndarray:
+    arr = np.asarray(values)
     if arr.shape != (n_faces,):
-        raise ParameterError(f"hits has shape {arr.shape}: must be ({n_faces},), one per face")
+        raise ParameterError(f"{name} has shape {arr.shape}: must be ({n_faces},), one per face")
     if not np.issubdtype(arr.dtype, np.integer):
-        raise ParameterError(f"hits has dtype {arr.dtype}: must be integers")
+        raise ParameterError(f"{name} has dtype {arr.dtype}: must be integers")
     if arr.size and (arr.min() < 0 or arr.max() > np.iinfo(np.int32).max):
-        raise ParameterError(f"hits range [{arr.min()}, {arr.max()}] is not allowed: "
+        raise ParameterError(f"{name} range [{arr.min()}, {arr.max()}] is not allowed: "
                              f"must be 0 to {np.iinfo(np.int32).max}")
     return arr.astype("<i4")
 
 
-def _face_records(mesh: TriangleMesh, hits: np.ndarray, covered: np.ndarray) -> np.ndarray:
+def _face_records(mesh: TriangleMesh, hits: np.ndarray, covered: np.ndarray,
+                  incidence: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
     """The (F,) records of the PLY face element, checked."""
     n_faces = len(mesh.faces)
-    hits32 = _face_hits(hits, n_faces)
+    hits32 = _face_counts(hits, n_faces)
     mask = face_mask(covered, n_faces)
     faces = np.asarray(mesh.faces)
     if faces.size and (faces.min() < 0 or faces.max() >= len(mesh.vertices)):
         raise ParameterError(f"mesh faces index vertices {faces.min()}..{faces.max()}: "
                              f"must be 0..{len(mesh.vertices) - 1}")
-    body = np.zeros(n_faces, dtype=_PLY_FACE_DTYPE)
+    body = np.zeros(n_faces, dtype=_PLY_FACE_FIELDS + (_INCIDENCE_FIELDS if incidence is not None else []))
     body["vertex_indices"] = faces
     body["hits"] = hits32
     body["covered"] = mask
     body["quality"] = hits32  # MeshLab's per-face quality: colour or filter by hits there
     rgb = np.where(mask[:, None], COVERED_RGB, TISSUE_RGB).astype("u1")
     body["red"], body["green"], body["blue"] = rgb.T
+    if incidence is not None:
+        for (name, _), values in zip(_INCIDENCE_FIELDS, incidence):
+            body[name] = _face_counts(values, n_faces, name)
     return body
 
 
-def coverage_ply(mesh: TriangleMesh, hits: np.ndarray, covered: np.ndarray) -> PlyData:
+def coverage_ply(mesh: TriangleMesh, hits: np.ndarray, covered: np.ndarray,
+                 incidence: tuple[np.ndarray, np.ndarray] | None = None) -> PlyData:
     """The coverage map of `mesh` [m] as plyfile data: vertices [mm] float32, the face
-    fields of the module docstring, binary little-endian."""
-    faces = _face_records(mesh, hits, covered)
+    fields of the module docstring, binary little-endian; `incidence` (configs, counted),
+    (F,) integers each, adds those two face fields."""
+    faces = _face_records(mesh, hits, covered, incidence)
     vertices = np.zeros(len(mesh.vertices), dtype=_PLY_VERTEX_DTYPE)
     vertices_mm = np.asarray(mesh.vertices, dtype=np.float64).reshape(-1, 3) / M_PER_MM
     vertices["x"], vertices["y"], vertices["z"] = vertices_mm.T
     return PlyData([PlyElement.describe(vertices, "vertex"),
                     PlyElement.describe(faces, "face", len_types={"vertex_indices": "u1"},
                                         val_types={"vertex_indices": "i4"})],
-                   text=False, byte_order="<", comments=list(_PLY_COMMENTS))
+                   text=False, byte_order="<",
+                   comments=list(_PLY_COMMENTS) + ([_INCIDENCE_COMMENT] if incidence is not None else []))
 
 
 def _packed_body(element: PlyElement) -> bytes:
@@ -125,18 +139,20 @@ def _packed_body(element: PlyElement) -> bytes:
     return packed.tobytes()
 
 
-def coverage_ply_bytes(mesh: TriangleMesh, hits: np.ndarray, covered: np.ndarray) -> bytes:
+def coverage_ply_bytes(mesh: TriangleMesh, hits: np.ndarray, covered: np.ndarray,
+                       incidence: tuple[np.ndarray, np.ndarray] | None = None) -> bytes:
     """The bytes of `coverage_ply(...)` written by plyfile (header by plyfile, body packed)."""
-    ply = coverage_ply(mesh, hits, covered)
+    ply = coverage_ply(mesh, hits, covered, incidence)
     return (ply.header + "\n").encode("ascii") + b"".join(_packed_body(e) for e in ply.elements)
 
 
 def write_coverage_ply(path: str | Path, mesh: TriangleMesh, hits: np.ndarray,
-                       covered: np.ndarray) -> Path:
+                       covered: np.ndarray, incidence: tuple[np.ndarray, np.ndarray] | None = None) -> Path:
     """Write the per-face coverage map of `mesh` [m] to `path` as a binary PLY [mm].
 
-    hits: (F,) non-negative integers; covered: (F,) bool. Returns the path."""
-    return atomic_write_bytes(path, coverage_ply_bytes(mesh, hits, covered))
+    hits: (F,) non-negative integers; covered: (F,) bool; incidence: (configs, counted),
+    the run's incidence counts, (F,) non-negative integers each, or None. Returns the path."""
+    return atomic_write_bytes(path, coverage_ply_bytes(mesh, hits, covered, incidence))
 
 
 def write_coverage_csv(path: str | Path, rows: Sequence[Mapping[str, object]],
@@ -235,9 +251,12 @@ def read_coverage_map(path: str | Path) -> CoverageMap:
                              f"the file has {len(vertices)}")
     colours = [_face_field(ply, c, source, required=False) for c in ("red", "green", "blue")]
     rgb = None if any(c is None for c in colours) else np.stack(colours, axis=1).astype(np.uint8)
+    configs, counted = (_face_field(ply, name, source, required=False) for name, _ in _INCIDENCE_FIELDS)
     return CoverageMap(vertices=vertices, faces=faces, hits=_face_field(ply, "hits", source).astype(np.int64),
                        covered=_face_field(ply, "covered", source) != 0,
-                       quality=_face_field(ply, "quality", source, required=False), rgb=rgb)
+                       quality=_face_field(ply, "quality", source, required=False), rgb=rgb,
+                       configs=None if configs is None else configs.astype(np.int64),
+                       counted=None if counted is None else counted.astype(np.int64))
 
 
 def read_coverage_ply(path: str | Path) -> np.ndarray:

@@ -13,6 +13,8 @@ A study file is TOML with lengths in mm and angles in deg, as in a design file
     fibers = ["steerable", "angled:30"]   # default both: ["traditional", "steerable"]; angled:DEG too
     anatomies = ["phantom-1", "all-shared"]   # default both phantoms
     target_regions = ["ventricles", "vocal_folds_inferior"]   # optional, for optimize
+    baseline = "precurved"      # the design every other is compared with, seed by seed
+                                # (default: the one equal to the base design, else the first)
 
     [grid]                      # every combination of the lists
     "sheath.n_notches" = [8, 10, 12]
@@ -73,13 +75,13 @@ from larynx_sim.models.run_limits import CONFIG_RAYS, LIMITS, SEED_END, STUDY_RU
 from larynx_sim.models.sheath.design import LAB_DESIGN, Design, design_from_toml
 
 TABLES = ("study", "grid", "design", "search")
-STUDY_KEYS = ("name", "protocol", "configs", "rays", "seeds", "fibers", "anatomies", "target_regions")
+STUDY_KEYS = ("name", "protocol", "configs", "rays", "seeds", "fibers", "anatomies", "target_regions", "baseline")
 PROTOCOLS = ("paper", "strict")
 FIBERS = ("traditional", "steerable")  # the coverage command's default order
 ALL_SHARED = "all-shared"
 RANGE_KEYS = ("low", "high", "step", "log")
 DEFAULTS = {"name": "study", "protocol": "paper", "configs": 10_000, "rays": 1_000, "seeds": 1,
-            "fibers": list(FIBERS), "anatomies": list(PHANTOM_NAMES), "target_regions": []}
+            "fibers": list(FIBERS), "anatomies": list(PHANTOM_NAMES), "target_regions": [], "baseline": None}
 _NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,99}")
 _LABEL_CHARS = 100
 
@@ -113,6 +115,7 @@ class Study:
     target_regions: tuple[str, ...]
     search: dict[str, tuple]
     base: Design
+    baseline: str = ""  # the label of the design the others are compared with
 
     @property
     def n_jobs(self) -> int:
@@ -536,8 +539,20 @@ def study_from_toml(text: str, source: str = "<string>", shared_root: Path | Non
         fibers=_fibers(s["fibers"], f"{where} fibers"), protocol=protocol, configs=configs, rays=rays,
         seeds=_seeds(s["seeds"], f"{where} seeds"),
         target_regions=_choices(s["target_regions"], REGION_NAMES, f"{where} target_regions", empty=True),
-        search=_search(doc, base, source), base=base)
+        search=_search(doc, base, source), base=base, baseline=_baseline(s["baseline"], designs, base, where))
     return _check_jobs(study)
+
+
+def _baseline(label, designs: tuple[DesignPoint, ...], base: Design, where: str) -> str:
+    """The comparison design's label: the one named, else the one equal to the base
+    design, else the first."""
+    labels = [p.label for p in designs]
+    if label is None:
+        return next((p.label for p in designs if p.design == base), labels[0])
+    if not isinstance(label, str) or label not in labels:
+        raise ParameterError(f"{where} baseline = {label!r} is not allowed: one of the study's design labels "
+                             f"({', '.join(labels[:8])}{', ...' if len(labels) > 8 else ''})")
+    return label
 
 
 def load_study(path: str | Path, shared_root: Path | None = None) -> Study:

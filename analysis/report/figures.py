@@ -65,18 +65,45 @@ def run_label(record: dict, several_seeds: bool) -> str:
     return f"{label} / seed {record['seed']}" if several_seeds else label
 
 
+def extrapolated_curve(record: dict, factors: Sequence[float] = (1, 1.5, 2, 3, 4, 6, 8)) -> dict | None:
+    """The run's discovery-rate extrapolation (analysis.coverage_estimate) from its N
+    configurations to 8 N: configs, the central area and the band of its exponent range
+    [cm2]; None where the run has none."""
+    found = (record.get("estimate") or {}).get("extrapolation")
+    if not found:
+        return None
+    n, area, rate = record["configs"], record["estimate"]["witnessed_cm2"], found["discovery_rate_cm2_per_config"]
+
+    def at(k: float, a: float) -> float:
+        return area + rate * n * (math.log(k) if abs(1.0 - a) < 1e-9 else (k ** (1.0 - a) - 1.0) / (1.0 - a))
+
+    low_a, high_a = found["decay_exponent_range"]
+    return {"configs": [k * n for k in factors], "area": [at(k, found["decay_exponent"]) for k in factors],
+            "high": [at(k, low_a) for k in factors], "low": [at(k, high_a) for k in factors]}
+
+
 def convergence_figure(runs: Sequence[dict], protocol: str, several_seeds: bool) -> go.Figure | None:
-    """The protocol's area against the configurations so far, a line per run that has
-    `convergence` (coverage --checkpoints); None where no run has it."""
+    """Per run, the protocol's area against the configurations so far (its checkpoints,
+    or the stages of a converging run, and its end) and, dashed with a band, where its
+    discovery rate leads to 8 times as many; None where no run has any of these."""
     figure = go.Figure()
     for record in runs:
-        points = record.get("convergence")
-        if points:
-            figure.add_scatter(x=[p["configs"] for p in points], y=[p[f"{protocol}_cm2"] for p in points],
-                               mode="lines+markers", name=run_label(record, several_seeds))
+        label = run_label(record, several_seeds)
+        stages = (record.get("until_converged") or {}).get("stages") or []
+        points = ([(p["configs"], p[f"{protocol}_cm2"]) for p in record.get("convergence") or []]
+                  or [(s["configs"], s["area_cm2"]) for s in stages] or [(record["configs"], record["area_cm2"])])
+        figure.add_scatter(x=[p[0] for p in points], y=[p[1] for p in points], mode="lines+markers", name=label)
+        curve = extrapolated_curve(record)
+        if curve is not None:
+            figure.add_scatter(x=curve["configs"] + curve["configs"][::-1], y=curve["high"] + curve["low"][::-1],
+                               fill="toself", mode="lines", line={"width": 0}, opacity=0.2, showlegend=False,
+                               hoverinfo="skip", name=f"{label}: band")
+            figure.add_scatter(x=curve["configs"], y=curve["area"], mode="lines", line={"dash": "dash"},
+                               name=f"{label}: extrapolated")
     if not figure.data:
         return None
-    figure.update_layout(**_layout(xaxis_title="configurations", yaxis_title=f"{protocol} area [cm2]", height=380))
+    figure.update_layout(**_layout(xaxis_title="configurations", yaxis_title=f"{protocol} area [cm2]", height=380,
+                                   xaxis_type="log"))
     return figure
 
 

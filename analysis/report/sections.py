@@ -58,15 +58,29 @@ def tissue_map_section(maps: TissueMaps | None, missing: str | None = None) -> s
                         *(page.note(n) for n in maps.notes), section_id="tissue")
 
 
+def _interval(values: Sequence[float | None] | None) -> Cell:
+    if not values:
+        return Cell("-")
+    high = "open" if values[1] is None else f"{values[1]:.2f}"
+    return Cell(f"{values[0]:.2f} to {high}", values[0])
+
+
 def coverage_table(summary: Sequence[dict]) -> str:
-    """A row per anatomy, region and fiber: the protocol's area, mean and standard
-    deviation over seeds, the laser-reached, paper and strict means, the scored area."""
-    headers = ["anatomy", "region", "fiber", "protocol", "seeds", "area_cm2 mean", "area_cm2 std",
-               "laser_cm2 mean", "paper_cm2 mean", "strict_cm2 mean", "scored_area_cm2"]
-    rows = [[Cell(r["anatomy"]), Cell(figures.region_label(r["region"])), Cell(r["fiber"]), Cell(r["protocol"]),
-             Cell(str(len(r["seeds"])), len(r["seeds"])), _area(r["area_cm2_mean"]), _area(r["area_cm2_std"]),
-             _area(r["laser_cm2_mean"]), _area(r["paper_cm2_mean"]), _area(r["strict_cm2_mean"]),
-             _area(r["scored_area_cm2"])] for r in summary]
+    """A row per anatomy, region and fiber: the protocol's witnessed area (mean, standard
+    deviation and 95 % t-interval over seeds), beside it the estimated area with its
+    interval (the whole surface), the laser-reached, paper and strict means, the scored area."""
+    headers = ["anatomy", "region", "fiber", "protocol", "seeds", "witnessed_cm2 mean", "std", "95 % interval",
+               "estimate_cm2", "estimate interval", "laser_cm2 mean", "paper_cm2 mean", "strict_cm2 mean",
+               "scored_area_cm2"]
+    rows = []
+    for r in summary:
+        estimate = r.get("estimate") or {}
+        rows.append([Cell(r["anatomy"]), Cell(figures.region_label(r["region"])), Cell(r["fiber"]),
+                     Cell(r["protocol"]), Cell(str(len(r["seeds"])), len(r["seeds"])), _area(r["area_cm2_mean"]),
+                     _area(r["area_cm2_std"]), _interval(r.get("area_cm2_ci95")),
+                     _area(estimate["asymptote_cm2"]) if estimate.get("asymptote_cm2") is not None else Cell("-"),
+                     _interval(estimate.get("asymptote_interval_cm2")), _area(r["laser_cm2_mean"]),
+                     _area(r["paper_cm2_mean"]), _area(r["strict_cm2_mean"]), _area(r["scored_area_cm2"])])
     return page.table(headers, rows, "coverage-table")
 
 
@@ -89,10 +103,12 @@ def coverage_body(document: dict, maps: TissueMaps | None, media: Sequence, map_
                              section_id="ratio"))
     body.append(tissue_map_section(maps, map_missing))
     convergence = figures.convergence_figure(runs, protocol, several)
-    body.append(page.section("Convergence", page.figure(convergence, "convergence-plot") if convergence else
-                             page.note("no checkpoints in this run: run with --checkpoints N,N,... "
-                                       "(e.g. --checkpoints 1000,2000,5000) to see the area against "
-                                       "the configurations"), section_id="convergence"))
+    body.append(page.section("Convergence", page.figure(convergence, "convergence-plot"),
+                             page.note("solid: the witnessed area at the configurations measured (--checkpoints "
+                                       "N,N,... or --until-converged add points); dashed, with its band: where the "
+                                       "run's discovery rate leads, to 8 times its configurations "
+                                       "(analysis.coverage_estimate; the band spans the decay exponents of its "
+                                       "fits)"), section_id="convergence"))
     body.append(page.section("Sampler", page.figure(figures.rejection_figure(runs, several), "rejections-plot"),
                              page.note("accepted configurations and the rejected samples by reason, per run"),
                              section_id="sampler"))

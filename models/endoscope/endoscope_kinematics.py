@@ -19,6 +19,7 @@ import numpy as np
 
 from larynx_sim.models.endoscope.configuration_space import Q
 from larynx_sim.models.endoscope.endoscope_spec import EndoscopeDesign
+from larynx_sim.models.se3 import Stations
 
 _TURN_90_Z = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
 
@@ -110,19 +111,33 @@ class EndoscopeKinematics:
         """(N, 4, 4) working-channel exit poses (the instrument's base) from tip poses."""
         return tip @ self.channel_offset
 
-    def backbone(self, q: np.ndarray, spacing: float) -> np.ndarray:
-        """(N, S, 4, 4) frames along the scope's axis from the base to the tip face, at
-        most `spacing` [m] apart: the straight advance (its longest length split into
-        equal parts, so shorter advances have closer stations), the bend, the tip."""
+    def backbone(self, q: np.ndarray, spacing: float) -> Stations:
+        """Frames along the scope's axis from the base to the tip face, at most `spacing`
+        [m] apart (models.se3.Stations, N configurations): the straight advance (its
+        longest length split into equal parts, so shorter advances have closer
+        stations), the bend, the tip."""
         q = np.atleast_2d(q)
         d = self.design
         n_adv, n_bend, n_tip = (max(1, int(np.ceil(length / spacing - 1e-9)))
                                 for length in (d.max_advance, d.bending_length, d.tip_length))
-        start = self.base @ roll_advance(q[:, Q.ENDOSCOPE_ROLL, None],
-                                        q[:, Q.ENDOSCOPE_ADVANCE, None] * (np.arange(n_adv) / n_adv)[None, :])
-        bend0 = self.bend_start(q)
-        kappa = q[:, Q.ENDOSCOPE_CURVATURE]
-        bend = bend0[:, None] @ arc_transforms(kappa[:, None], d.bending_length * (np.arange(n_bend) / n_bend)[None, :])
-        tip = np.repeat((bend0 @ arc_transforms(kappa, d.bending_length))[:, None], n_tip + 1, axis=1)
-        tip[:, :, :3, 3] += tip[:, :, :3, 2] * (d.tip_length * np.arange(n_tip + 1) / n_tip)[None, :, None]
-        return np.concatenate([start, bend, tip], axis=1)
+        stations = Stations(len(q))
+        start = self.bend_start(q)  # base Rz(roll) Tz(advance): the advance moves along the base's z
+        rotation, origin = start[:, :3, :3], start[:, :3, 3]
+        base = np.broadcast_to(self.base[:3, 3], origin.shape)
+        stations.straight(rotation, base, q[:, Q.ENDOSCOPE_ADVANCE, None] * (np.arange(n_adv) / n_adv)[None, :])
+        # the bend: start @ arc_transforms(kappa, s) at each station s, without the 4x4 products
+        kappa = q[:, Q.ENDOSCOPE_CURVATURE, None]
+        length = d.bending_length * (np.arange(n_bend) / n_bend)[None, :]
+        theta = kappa * length
+        c, si = np.cos(theta)[..., None], np.sin(theta)[..., None]
+        small = np.abs(theta) < 1e-8
+        safe = np.where(small, 1.0, kappa)
+        x = np.where(small, 0.5 * kappa * length * length, (1.0 - np.cos(theta)) / safe)[..., None]
+        z = np.where(small, length, np.sin(theta) / safe)[..., None]
+        ex, ey, ez = (rotation[:, None, :, i] for i in range(3))
+        x_axis, z_axis = c * ex - si * ez, si * ex + c * ez
+        bend = np.stack([x_axis, np.broadcast_to(ey, x_axis.shape), z_axis], axis=-1)
+        stations.each(bend, origin[:, None, :] + x * ex + z * ez)
+        tip = start @ arc_transforms(q[:, Q.ENDOSCOPE_CURVATURE], d.bending_length)
+        stations.straight(tip[:, :3, :3], tip[:, :3, 3], d.tip_length * np.arange(n_tip + 1) / n_tip)
+        return stations

@@ -22,6 +22,7 @@ import numpy as np
 
 from larynx_sim.models.endoscope.configuration_space import Q
 from larynx_sim.models.endoscope.endoscope_kinematics import arc_transforms, roll_advance
+from larynx_sim.models.se3 import Stations
 from larynx_sim.models.sheath.design import Design
 from larynx_sim.models.sheath.kinematics import SheathKinematics
 
@@ -79,9 +80,9 @@ class InstrumentChain:
         return kappa, h / (1.0 + kin.neutral_axis * kappa)
 
     def frames(self, exit_pose: np.ndarray, q: np.ndarray, spacing: float | None = None,
-               max_advance: float = 20e-3) -> tuple[np.ndarray, np.ndarray | None]:
-        """Tip poses (N, 4, 4) and, with `spacing` [m], frames along the backbone
-        (N, S, 4, 4): the straight advance from the exit (its longest length, the
+               max_advance: float = 20e-3) -> tuple[np.ndarray, Stations | None]:
+        """Tip poses (N, 4, 4) and, with `spacing` [m], the frames along the backbone
+        (models.se3.Stations): the straight advance from the exit (its longest length, the
         larger of |min advance| and `max_advance`, split into equal parts), each notch
         arc, each uncut segment in parts no longer than `spacing`, the end cap.
 
@@ -91,28 +92,30 @@ class InstrumentChain:
         base = exit_pose @ roll_advance(q[:, Q.FIBER_ROLL], q[:, Q.FIBER_ADVANCE])
         kappa, arc = self.notch_arcs(self.notch_angles(q[:, Q.TENDON], q[:, Q.FIBER_ADVANCE]))
         notch = arc_transforms(kappa, arc)  # (N, n, 4, 4)
-        stations = []
-        if spacing is not None:
+        stations = None if spacing is None else Stations(len(q))
+
+        def station_run(frame: np.ndarray, offsets) -> None:  # frame @ Tz(offset) for each offset
+            if stations is not None:
+                stations.straight(frame[:, :3, :3], frame[:, :3, 3], offsets)
+
+        if stations is not None:
             longest = max(abs(self.length - 3e-3), max_advance)
             n_adv = max(1, int(np.ceil(longest / spacing - 1e-9)))
-            part = q[:, Q.FIBER_ADVANCE, None] * (np.arange(n_adv) / n_adv)[None, :]
-            stations.append(exit_pose[:, None] @ roll_advance(q[:, Q.FIBER_ROLL, None], part))
+            # exit Rz(roll) Tz(part): the base's rotation, along the exit's z from the exit
+            stations.straight(base[:, :3, :3], exit_pose[:, :3, 3],
+                              q[:, Q.FIBER_ADVANCE, None] * (np.arange(n_adv) / n_adv)[None, :])
             n_uncut = max(1, int(np.ceil(s.notch_spacing / spacing - 1e-9)))
-            uncut_steps = roll_advance(0.0, s.notch_spacing * np.arange(n_uncut) / n_uncut)
+            uncut_steps = s.notch_spacing * np.arange(n_uncut) / n_uncut
         frame = base
         uncut = roll_advance(0.0, s.notch_spacing)
         for i in range(s.n_notches):
-            if spacing is not None:
-                stations.append(frame[:, None])
+            station_run(frame, [0.0])
             frame = frame @ notch[:, i]
-            if spacing is not None:
-                stations.append(frame[:, None] @ uncut_steps[None])
+            if stations is not None:
+                station_run(frame, uncut_steps)
             frame = frame @ uncut
         if s.end_cap_length > 0.0:
-            if spacing is not None:
-                stations.append(frame[:, None])
+            station_run(frame, [0.0])
             frame = frame @ roll_advance(0.0, s.end_cap_length)
-        if spacing is not None:
-            stations.append(frame[:, None])
-            return frame, np.concatenate(stations, axis=1)
-        return frame, None
+        station_run(frame, [0.0])
+        return frame, stations

@@ -359,7 +359,37 @@ def bench_report_page(opens: int = 5, fresh: int = 3) -> list[BenchResult]:
 
 
 BENCHMARKS = ("settle", "collision", "rays", "protocol", "strict", "table2", "render", "physics", "sweep", "reach",
-              "report")
+              "report", "convergence", "rays_per_config")
+
+
+def bench_convergence(anatomy: str = "phantom-1", configs: int = 10_000) -> list[BenchResult]:
+    """sim.bench.convergence's four cells (larynx2_c2 from ../shared, or `anatomy` for it)."""
+    from larynx_sim.sim.bench.convergence import CELLS, convergence_detail, convergence_row
+
+    results = []
+    for name, fiber in CELLS:
+        where = real_anatomy(anatomy, name) if name == "larynx2_c2" else name
+        if where is None:
+            print(f"larynx-sim bench: convergence on {name} skipped: needs ../shared/data/larynx/{name}",
+                  file=sys.stderr)
+            continue
+        row = convergence_row(where, fiber, configs)
+        results.append(_summary(f"convergence_{name}_{fiber}", [row["wall_s"]], None, convergence_detail(row)))
+    return results
+
+
+def bench_rays_per_config(anatomy: str) -> list[BenchResult]:
+    """1,000 against 4,000 rays per configuration, both fibers (sim.bench.convergence.rays_row)."""
+    from larynx_sim.sim.bench.convergence import rays_row
+
+    results = []
+    for fiber in ("traditional", "steerable"):
+        r = rays_row(anatomy, fiber)
+        detail = (f"{anatomy}, {fiber}, paper, {r['configs']} configurations, seed 1: 1000 rays "
+                  f"{r['area_1000_cm2']:.3f} cm2, 4000 rays {r['area_4000_cm2']:.3f} cm2 "
+                  f"({r['difference_pct']:+.2f} %)")
+        results.append(_summary(f"rays_per_config_{fiber}", [r["wall_s"]], None, detail))
+    return results
 
 
 def real_anatomy(anatomy: str, scan: str) -> str | None:
@@ -387,7 +417,10 @@ def run_benchmarks(repeats: int = 200, only: tuple[str, ...] = BENCHMARKS,
         results += bench_protocol(anatomy)
     if "strict" in only:
         results += bench_protocol(anatomy, protocol="strict", target_s=None)
-    for name, scan, bench in (("table2", "larynx2_c2", bench_table2), ("reach", "larynx3_c1", bench_reach)):
+    if "convergence" in only:
+        results += bench_convergence(anatomy)
+    for name, scan, bench in (("table2", "larynx2_c2", bench_table2), ("reach", "larynx3_c1", bench_reach),
+                              ("rays_per_config", "larynx2_c2", bench_rays_per_config)):
         if name not in only:
             continue
         real = real_anatomy(anatomy, scan)

@@ -24,7 +24,8 @@ import math
 import os
 from pathlib import Path
 
-from larynx_sim.analysis.coverage_map import coverage_areas, write_coverage_csv, write_coverage_ply
+from larynx_sim.analysis.coverage_estimate import estimate_record
+from larynx_sim.analysis.coverage_map import CM2_PER_M2, coverage_areas, write_coverage_csv, write_coverage_ply
 from larynx_sim.analysis.coverage_report import (
     RUN_COLUMNS,
     SUMMARY_COLUMNS,
@@ -95,8 +96,9 @@ def _record(run: CoverageRun, anatomy: Anatomy) -> dict:
     areas = {m: area_of(mask) for m, mask in run.masks.items()}
     checkpoints = {n: {m: area_of(mask) for m, mask in masks.items()} for n, masks in run.checkpoints.items()}
     if checkpoints:
-        checkpoints[run.job.params.configs] = areas
-    return run_record(run, areas, checkpoints)
+        checkpoints[len(run.q)] = areas
+    estimate = estimate_record(anatomy.scored.face_areas * CM2_PER_M2, run.incidence_at())
+    return run_record(run, areas, checkpoints, estimate)
 
 
 @dataclass(frozen=True)
@@ -163,7 +165,8 @@ class CoverageBatch:
         with staged_folder(out, flag) as staging:
             made = {}
             for stem, anatomy, run in zip(self.stems(), self.anatomies, self.runs):
-                write_coverage_ply(staging / f"{stem}.ply", anatomy.scored, run.hits, run.covered)
+                write_coverage_ply(staging / f"{stem}.ply", anatomy.scored, run.hits, run.covered,
+                                   (run.configs_reached, run.incidence))
                 made[f"{stem}.png"] = (render_picture(staging / f"{stem}.png", anatomy.scored, run.covered)
                                        if pictures else {"written": False, "reason": NOT_ASKED})
             made[REPORT_FILE] = {"written": True} if report else {"written": False, "reason": NOT_ASKED}

@@ -31,11 +31,13 @@ import numpy as np
 from larynx_sim.models.anatomy.tissue_volume import TissueVolume
 from larynx_sim.models.endoscope.endoscope_kinematics import EndoscopeKinematics
 from larynx_sim.models.endoscope.instrument_choice import instrument_body
+from larynx_sim.models.se3 import Stations
 from larynx_sim.models.sheath.instrument_kinematics import InstrumentChain
 from larynx_sim.sim.scene.configuration import HULL_TOLERANCE
 from larynx_sim.sim.scene.rays import EmbreeRayEngine
 
 REASONS = ("out_of_view", "hidden", "collision", "out_of_bounds")
+GROUP = 8  # stations cleared together when their middle one is far from the tissue
 VALID = -1  # reason code of a valid configuration; else the index into REASONS
 
 
@@ -52,12 +54,6 @@ def ring(radius: float, count: int) -> np.ndarray:
     """(count, 3) points on a circle of `radius` [m] in a frame's x-y plane."""
     phi = 2.0 * np.pi * np.arange(count) / count
     return np.column_stack([radius * np.cos(phi), radius * np.sin(phi), np.zeros(count)])
-
-
-def ring_points(frames: np.ndarray, offsets: np.ndarray) -> np.ndarray:
-    """(K * P, 3) points `offsets` (P, 3) placed in each of `frames` (K, 4, 4)."""
-    points = np.matmul(frames[:, :3, :3], offsets.T) + frames[:, :3, 3:4]
-    return points.transpose(0, 2, 1).reshape(-1, 3)
 
 
 @dataclass
@@ -111,7 +107,7 @@ class Validity:
         tolerance = HULL_TOLERANCE if protocol == "paper" else 0.0
 
         def touches(q: np.ndarray) -> np.ndarray:
-            return built.configurator.penetrations(data, q) > tolerance
+            return built.configurator.sinks_deeper(data, q, tolerance)
 
         surface = EmbreeRayEngine(anatomy.tissue)
         if protocol == "paper":
@@ -128,31 +124,60 @@ class Validity:
 
     def collides(self, q: np.ndarray, poses: LabPoses) -> np.ndarray:
         """(N,) bool: some surface point of configuration i is inside the tissue. Rings
-        whose centre is farther from the tissue than their radius are skipped, and so are
-        the instrument's rings still inside the working channel: they lie inside the
-        scope, whose own rings (and the guard's solid geoms) check that part."""
-        scope = self.endoscope.backbone(q, self.points.scope_ring_spacing)
-        tip, instrument = self.instrument.frames(poses.exit, q, spacing=self.points.instrument_ring_spacing)
-        hit = self.volume.contains(tip[:, :3, 3])
-        parts = ((instrument, self._instrument_ring, True), (scope, self._scope_ring, False))
-        for frames, offsets, in_channel in parts:
-            todo = np.flatnonzero(~hit)
-            if len(todo) == 0:
-                break
-            frames = frames[todo]
-            stations = frames.shape[1]
-            centres = frames[:, :, :3, 3]
-            near = self.volume.distance_bound(centres.reshape(-1, 3)) <= self.radius_of(offsets)
-            if in_channel:
-                ahead = np.einsum("nsi,ni->ns", centres - poses.exit[todo, None, :3, 3], poses.exit[todo, :3, 2])
-                near &= ahead.reshape(-1) >= -1e-9
-            if not near.any():
-                continue
-            flat = frames.reshape(-1, 4, 4)[near]
-            owner = np.repeat(np.flatnonzero(near) // stations, len(offsets))
-            inside = self.volume.contains(ring_points(flat, offsets))
-            hit[todo[np.unique(owner[inside])]] = True
+        whose centre is farther from the tissue than their radius are skipped (their
+        points are not even placed), and so are the instrument's rings still inside the
+        working channel: they lie inside the scope, whose own rings (and the guard's
+        solid geoms) check that part."""
+        _, instrument = self.instrument.frames(poses.exit, q, spacing=self.points.instrument_ring_spacing)
+        hit = self.volume.contains(poses.tip[:, :3, 3])
+        todo = np.flatnonzero(~hit)
+        if len(todo):
+            centres = instrument.centres[todo]
+            exit_pose = poses.exit[todo]
+            ahead = np.einsum("nsi,ni->ns", centres - exit_pose[:, None, :3, 3], exit_pose[:, :3, 2]) >= -1e-9
+            hit[todo[self._rings_inside(instrument, todo, centres, ahead, self._instrument_ring)]] = True
+        todo = np.flatnonzero(~hit)
+        if len(todo):
+            scope = self.endoscope.backbone(q[todo], self.points.scope_ring_spacing)
+            hit[todo[self._rings_inside(scope, np.arange(len(todo)), scope.centres, None, self._scope_ring)]] = True
         return hit
+
+    def _rings_inside(self, stations: Stations, rows: np.ndarray, centres: np.ndarray, keep: np.ndarray | None,
+                      offsets: np.ndarray) -> np.ndarray:
+        """Indices into `rows` of the configurations with a ring point inside the tissue:
+        `stations` of all configurations, `rows` the ones asked about, `centres` (R, S, 3)
+        their station centres, `keep` (R, S) the stations to test (None: all), `offsets`
+        (P, 3) the ring in a station's frame."""
+        radius = self.radius_of(offsets)
+        candidate = self._near_groups(centres, radius)
+        if keep is not None:
+            candidate &= keep
+        config, station = np.nonzero(candidate)
+        near = self.volume.distance_bound(centres[config, station]) <= radius
+        config, station = config[near], station[near]
+        if len(config) == 0:
+            return config
+        rotations = stations.rotations(rows[config], station)
+        points = centres[config, station][:, None, :] + sum(
+            rotations[:, None, :, axis] * offsets[None, :, axis, None] for axis in range(3) if offsets[:, axis].any())
+        inside = self.volume.contains(points.reshape(-1, 3)).reshape(len(config), len(offsets)).any(axis=1)
+        return np.unique(config[inside])
+
+    def _near_groups(self, centres: np.ndarray, radius: float) -> np.ndarray:
+        """(R, S) bool: stations whose group of GROUP consecutive stations may come within
+        `radius` of the tissue. A group is cleared when its middle station's distance
+        bound exceeds `radius` plus the group's own extent: every station of it is then
+        farther than `radius` from the tissue, and so is every point of its ring (an exact
+        shortcut: the stations it clears could hold no ring point inside)."""
+        r, s, _ = centres.shape
+        groups = -(-s // GROUP)
+        padded = np.concatenate([centres, np.repeat(centres[:, -1:], groups * GROUP - s, axis=1)], axis=1)
+        grouped = padded.reshape(r, groups, GROUP, 3)
+        middle = grouped[:, :, GROUP // 2]
+        offset = grouped - middle[:, :, None]
+        extent = np.sqrt(np.einsum("rgkj,rgkj->rgk", offset, offset).max(axis=2))
+        close = self.volume.distance_bound(middle.reshape(-1, 3)).reshape(r, groups) <= radius + extent
+        return np.repeat(close, GROUP, axis=1)[:, :s]
 
     def blocked(self, q: np.ndarray) -> np.ndarray:
         """(N,) bool: configurations q (N, 6) fail the collision test (step 3)."""

@@ -229,6 +229,21 @@ class SceneConfigurator:
                 out[i] = max(0.0, -data.contact.dist[counted].min())
         return out
 
+    def sinks_deeper(self, data: mujoco.MjData, q: np.ndarray, depth: float) -> np.ndarray:
+        """(N,) bool: configuration i (N, 6) has a counted contact deeper than `depth` [m]
+        (`penetrations(data, q) > depth`, without sorting out the contacts of a
+        configuration whose every contact is shallower: the sampler's hull guard)."""
+        out = np.zeros(len(q), dtype=bool)
+        for i, qpos in enumerate(self.qpos_many(q)):
+            data.qpos[:] = qpos
+            mujoco.mj_kinematics(self.model, data)
+            mujoco.mj_collision(self.model, data)
+            n = data.ncon
+            if n and data.contact.dist[:n].min() < -depth:
+                counted = self.counted_contacts(data)
+                out[i] = len(counted) > 0 and -data.contact.dist[counted].min() > depth
+        return out
+
     def collides(self, data: mujoco.MjData) -> bool:
         """Whether the instrument out of the channel or the scope touches the tissue hulls
         (after `apply`)."""

@@ -31,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
+from larynx_sim.analysis.seed_statistics import paired_difference
 from larynx_sim.models.errors import ParameterError
 from larynx_sim.models.sheath.design import Design, design_to_toml
 from larynx_sim.models.sheath.feasibility import assess
@@ -120,7 +121,13 @@ class OptimizeResult:
             "best_trial": self.best, "gain_cm2": gain,
             "gain_in_seed_spreads": None if best is None or not (best.seed_std or self.base.seed_std)
             else round(gain / math.hypot(best.seed_std, self.base.seed_std), 3),
+            "vs_base": None if best is None else self.versus_base(best),
         }
+
+    def versus_base(self, evaluation: Evaluation) -> dict:
+        """`evaluation` minus the base design, run by run (the same anatomies, fibers and
+        seeds: common random numbers): analysis.seed_statistics.paired_difference."""
+        return paired_difference(dict(enumerate(evaluation.per_job)), dict(enumerate(self.base.per_job)))
 
 
 def optimize(study, trials: int, seed: int = 0, scheduler: str | None = None, workers: int = 2,

@@ -57,6 +57,7 @@ import numpy as np
 
 from larynx_sim.analysis.coverage_map import JOBS, coverage_areas, face_map, write_coverage_csv
 from larynx_sim.analysis.coverage_report import MEASURES, run_record, summarize
+from larynx_sim.analysis.seed_statistics import paired_difference
 from larynx_sim.analysis.sweep_plots import write_plots
 from larynx_sim.models.endoscope.instrument_choice import parse_instrument
 from larynx_sim.models.errors import InternalError, LarynxSimError, ParameterError
@@ -429,19 +430,28 @@ def _pareto(points: list[dict]) -> list[str]:
 
 def _per_design(plan: SweepPlan, jobs: list[dict], objective: str) -> dict:
     """Per fiber: each feasible design's objective over anatomies and seeds (mean,
-    std), its cost, and the Pareto front."""
+    std), its paired difference from the study's baseline design over the same
+    (anatomy, seed) runs (analysis.seed_statistics: resolved or not), its cost, and the
+    Pareto front."""
     result = {}
+    baseline = plan.study.baseline
     for fiber in plan.study.fibers:
+        by_design: dict[str, dict] = {}
+        for j in jobs:
+            if j["fiber"] == fiber:
+                by_design.setdefault(j["design"], {})[(j["anatomy"], j["seed"])] = j[objective]
         points = []
         for label, feasibility in plan.feasibility.items():
-            values = [j[objective] for j in jobs if j["design"] == label and j["fiber"] == fiber]
+            values = by_design.get(label)
             cost = feasibility.as_record().get(COST_KEY)
             if values:
-                mean, std = _mean_std(values)
-                points.append({"design": label, "mean": mean, "std": std,
-                               "cost": None if cost is None else float(cost)})
+                mean, std = _mean_std(list(values.values()))
+                point = {"design": label, "mean": mean, "std": std, "cost": None if cost is None else float(cost)}
+                if baseline in by_design and label != baseline:
+                    point["vs_baseline"] = paired_difference(values, by_design[baseline])
+                points.append(point)
         ranked = [p for p in points if p["cost"] is not None and math.isfinite(p["cost"])]
-        result[fiber] = {"points": points, "front": _pareto(ranked)}
+        result[fiber] = {"points": points, "front": _pareto(ranked), "baseline": baseline}
     return result
 
 
@@ -451,7 +461,7 @@ def _study_record(study) -> dict:
             "protocol": study.protocol, "configs": study.configs, "rays_per_config": study.rays,
             "seeds": [int(s) for s in study.seeds], "target_regions": list(study.target_regions or ()),
             "search": {k: list(v) for k, v in dict(study.search or {}).items()},
-            "base_design": study.base.to_toml_tables()}
+            "base_design": study.base.to_toml_tables(), "baseline": study.baseline}
 
 
 def _parameters(study) -> dict:

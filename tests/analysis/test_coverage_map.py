@@ -246,3 +246,22 @@ def test_areas_refuse_bad_regions(tiny):
         coverage_areas(tiny, covered, np.array([0, -1, 0]), ("a", "b"))
     with pytest.raises(ParameterError, match="regions has shape"):
         coverage_areas(tiny, covered, np.array([0, 1]), ("a", "b"))
+
+
+def test_incidence_counts_travel_in_the_map(tiny, tmp_path):
+    """A run's map carries, per face, the configurations that reached it and those that
+    counted (the estimators' input); a map without them reads back with None."""
+    from larynx_sim.analysis.coverage_map import read_coverage_map
+
+    hits, covered = np.array([0, 7, 2]), np.array([False, True, True])
+    path = write_coverage_ply(tmp_path / "map.ply", tiny, hits, covered, (np.array([0, 3, 1]), np.array([0, 2, 1])))
+    back = read_coverage_map(path)
+    np.testing.assert_array_equal(back.configs, [0, 3, 1])
+    np.testing.assert_array_equal(back.counted, [0, 2, 1])
+    np.testing.assert_array_equal(back.covered, covered)
+    assert any("configs: configurations" in line for line in path.read_bytes().split(b"end_header")[0].decode()
+               .splitlines())
+    plain = read_coverage_map(write_coverage_ply(tmp_path / "plain.ply", tiny, hits, covered))
+    assert plain.configs is None and plain.counted is None
+    with pytest.raises(ParameterError, match="counted has shape"):
+        write_coverage_ply(tmp_path / "bad.ply", tiny, hits, covered, (np.zeros(3, int), np.zeros(2, int)))

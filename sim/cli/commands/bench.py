@@ -9,7 +9,7 @@ from larynx_sim.sim.cli.options import print_json
 
 # sim.bench.suite.BENCHMARKS, not imported here so that parsing a command line loads no MuJoCo
 BENCH_CHOICES = ("settle", "collision", "rays", "protocol", "strict", "table2", "render", "physics", "sweep",
-                 "reach", "report")
+                 "reach", "report", "convergence", "rays_per_config")
 
 
 def _duration(seconds: float) -> str:
@@ -51,7 +51,9 @@ def register(subparsers) -> None:
                         "physics = instrument-tissue contact depth over 2,000 random targets, sweep = design-study "
                         "jobs per minute on the process pool and on Dask, reach = `reach` for three instruments "
                         "on larynx3_c1 (or --anatomy), report = size of the main job's report.html and its "
-                        "opening time in headless Chromium")
+                        "opening time in headless Chromium, convergence = the estimate at 10000 configurations "
+                        "against the run of 80000 (larynx2_c2 and phantom-1, both fibers; minutes), "
+                        "rays_per_config = 1000 against 4000 rays per configuration on larynx2_c2")
     p.add_argument("--anatomy", metavar="ID_OR_PATH",
                    help="anatomy of every figure but the settle (default phantom-1; "
                         "a scan folder, e.g. ../shared/data/larynx/larynx3_c1, for real-anatomy figures)")

@@ -18,6 +18,8 @@ from larynx_sim.sim.cli.options import (
     scene_description,
 )
 
+CONVERGE_CAP = 640_000  # --until-converged's default cap: 5000 doubled 7 times
+
 
 def _parse_counts(text: str | None, flag: str) -> tuple[int, ...]:
     if not text:
@@ -39,10 +41,13 @@ def _coverage_jobs(args: argparse.Namespace):
     from larynx_sim.sim.coverage.run import LIMITS, CoverageJob, CoverageParams
 
     divergence = None if args.divergence_deg is None else math.radians(args.divergence_deg)
-    params = CoverageParams(protocol=args.protocol, configs=args.configs, rays=args.rays, divergence=divergence,
+    configs = args.configs if args.configs is not None else (
+        CONVERGE_CAP if args.until_converged is not None else 10_000)
+    params = CoverageParams(protocol=args.protocol, configs=configs, rays=args.rays, divergence=divergence,
                             laser_range=args.laser_range_mm * 1e-3, seed=args.seed, backend=args.ray_backend,
                             camera_check=args.camera_check, checkpoints=_parse_counts(args.checkpoints,
-                                                                                      "--checkpoints"))
+                                                                                      "--checkpoints"),
+                            until_converged_pct=args.until_converged)
     if not 1 <= args.seeds <= LIMITS["seeds"]:
         raise LarynxSimError(f"--seeds {args.seeds} is not allowed: must be in [1, {LIMITS['seeds']}]")
     if args.seed + args.seeds > 2**32:
@@ -121,8 +126,13 @@ def register(subparsers) -> None:
     add_fiber_option(p, repeatable=True)
     p.add_argument("--protocol", choices=["paper", "strict"], default="paper",
                    help="sampler and headline area (default paper: comparable with the published numbers)")
-    p.add_argument("--configs", type=int, default=10_000,
-                   help="accepted configurations per run (default 10000, at most 1000000)")
+    p.add_argument("--configs", type=int, default=None,
+                   help="accepted configurations per run (default 10000, at most 1000000); with --until-converged, "
+                        f"the cap (default {CONVERGE_CAP})")
+    p.add_argument("--until-converged", type=float, metavar="PCT", default=None,
+                   help="grow each run by doublings from 5000 configurations until the estimated area not yet found "
+                        "and the last doubling's gain are both under PCT %% (in [0.1, 50]), or the cap is reached; "
+                        "the result is a run of that many configurations, and the JSON says why it stopped")
     p.add_argument("--rays", type=int, default=1_000,
                    help="laser rays per configuration, and camera rays in the paper's camera pass (default 1000)")
     p.add_argument("--seeds", type=int, default=1,

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from larynx_sim.analysis.seed_statistics import verdict
 from larynx_sim.sim.cli.options import (
     add_executor_options,
     add_output_folder_option,
@@ -59,7 +60,12 @@ def cmd_optimize(args: argparse.Namespace) -> int:
     spreads = document["gain_in_seed_spreads"]
     print(f"best, trial {result.best}: {_line(result.best, best).split(': ', 1)[1]}")
     print(f"gain over the base design: {document['gain_cm2']:+.3f} cm2"
-          + ("" if spreads is None else f" ({spreads:+.2f} combined seed spreads: a gain under ~2 is noise)"))
+          + ("" if spreads is None else f" ({spreads:+.2f} combined seed spreads)"))
+    versus = document["vs_base"]
+    if versus["resolved"] and versus["mean"] > 0:
+        print(f"the best design is better than the base design: {verdict(versus)}")
+    else:
+        print(f"the best design is not shown better than the base design: {verdict(versus)}")
     print(f"wrote {out}/ (optimize.json, best-design.toml: larynx-sim coverage --design {out}/best-design.toml)")
     return 0
 

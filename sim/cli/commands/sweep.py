@@ -41,25 +41,40 @@ def _cell(entry: dict | None) -> str:
     return "-" if entry is None else f"{entry['mean']:.2f} +- {entry['std']:.2f}"
 
 
+def _versus(point: dict | None) -> str:
+    """The paired difference from the baseline: mean [95 % interval], and whether resolved."""
+    if point is None or "vs_baseline" not in point:
+        return "-"
+    d = point["vs_baseline"]
+    ci = d["ci95"]
+    where = "" if ci is None else f" [{ci[0]:+.2f}, {ci[1]:+.2f}]"
+    return f"{d['mean']:+.2f}{where} {'resolved' if d['resolved'] else 'not resolved'}"
+
+
 def sweep_table(document: dict) -> str:
     """Rows: designs; columns: feasibility, each fiber's objective (mean +- std over
-    anatomies and seeds, * on the Pareto front), the mechanical cost; then the reasons
-    of each infeasible design."""
+    anatomies and seeds, * on the Pareto front) and its paired difference from the
+    baseline design (mean [95 % interval], resolved when the interval excludes 0), the
+    mechanical cost; then the reasons of each infeasible design."""
     from larynx_sim.analysis.tables import format_table
 
     fibers = list(document["per_design"])
     cost_key = document["mechanical_cost"]
-    headers = ["design", "feasible"] + [f"{f}_{document['objective']}" for f in fibers] + [cost_key]
+    baseline = document["study"].get("baseline", "")
+    headers = (["design", "feasible"] + [f"{f}_{document['objective']}" for f in fibers]
+               + [f"{f}_vs_{baseline}" for f in fibers] + [cost_key])
     rows, notes = [], []
     for design in document["designs"]:
         label, record = design["label"], design["feasibility"]
-        cells = []
+        cells, versus = [], []
         for fiber in fibers:
             entry = document["per_design"][fiber]
             point = next((p for p in entry["points"] if p["design"] == label), None)
             cells.append(_cell(point) + (" *" if label in entry["front"] else ""))
+            versus.append("baseline" if label == baseline else _versus(point))
         cost = record.get(cost_key)
-        rows.append([label, "yes" if design["simulated"] else "no", *cells, "-" if cost is None else f"{cost:.3g}"])
+        rows.append([label, "yes" if design["simulated"] else "no", *cells, *versus,
+                     "-" if cost is None else f"{cost:.3g}"])
         notes += [f"  {label}: {reason}" for reason in record.get("reasons") or []]
     return format_table(headers, rows) + ("\n\nnot simulated:\n" + "\n".join(notes) if notes else "")
 

@@ -75,7 +75,7 @@ def test_backbone_runs_from_the_base_to_the_tip_face():
     design = EndoscopeDesign()
     kin = EndoscopeKinematics(np.eye(4), design)
     q = np.array([[30.0, 0.3, 12 * MM, 0, 0, 0]])
-    frames = kin.backbone(q, 0.7e-3)[0]
+    frames = kin.backbone(q, 0.7e-3).frames()[0]
     np.testing.assert_allclose(frames[0][:3, 3], 0.0, atol=1e-15)
     np.testing.assert_allclose(frames[-1], kin.tip(q)[0], atol=1e-12)
     gaps = np.linalg.norm(np.diff(frames[:, :3, 3], axis=0), axis=1)
@@ -101,3 +101,28 @@ def test_mujoco_scene_follows_the_lab_kinematics(phantom_scenes):
             assert np.linalg.norm(got - pose[0, :3, 3]) < 0.05e-3, site
         np.testing.assert_allclose(data.site_xmat[model.site("endoscope/camera").id].reshape(3, 3)[:, 2],
                                    tip[0, :3, 2], atol=1e-3)
+
+
+def test_backbone_stations_are_the_frames_of_the_4x4_chain():
+    """The compact stations (models.se3.Stations) are base Rz(roll) Tz(advance k / n), the
+    start of the bend times arc_transforms(kappa, s), and the tip face's frames, as 4x4
+    products give them; picking a station's rotation gives its frame's."""
+    from larynx_sim.models.endoscope.endoscope_kinematics import arc_transforms, roll_advance
+
+    design = EndoscopeDesign()
+    base = roll_advance(0.4, 0.01) @ arc_transforms(3.0, 0.02)
+    kin = EndoscopeKinematics(base, design)
+    q = np.array([[30.0, 0.3, 12 * MM, 0, 0, 0], [-20.0, -1.0, 3 * MM, 0, 0, 0]])
+    stations = kin.backbone(q, 0.7e-3)
+    frames = stations.frames()
+    n_adv = int(np.ceil(design.max_advance / 0.7e-3 - 1e-9))
+    n_bend = int(np.ceil(design.bending_length / 0.7e-3 - 1e-9))
+    for i in range(2):
+        start = base @ roll_advance(q[i, 1], q[i, 2])
+        np.testing.assert_allclose(frames[i, 3], base @ roll_advance(q[i, 1], q[i, 2] * 3 / n_adv), atol=1e-14)
+        j = n_bend // 2
+        np.testing.assert_allclose(frames[i, n_adv + j], start @ arc_transforms(q[i, 0], design.bending_length * j
+                                                                              / n_bend), atol=1e-14)
+        np.testing.assert_allclose(frames[i, -1, :3, 3], kin.tip(q[i:i + 1])[0, :3, 3], atol=1e-14)
+    pick = stations.rotations(np.array([1, 0]), np.array([n_adv + 2, 5]))
+    np.testing.assert_allclose(pick, [frames[1, n_adv + 2, :3, :3], frames[0, 5, :3, :3]], atol=0)

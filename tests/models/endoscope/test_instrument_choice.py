@@ -217,7 +217,7 @@ def test_cli_coverage_with_an_angled_fiber_names_its_files_by_slug(capsys, tmp_p
     table = capsys.readouterr().out
     assert code == 0
     assert (out / "phantom-1_angled22.5.ply").is_file() and (out / "phantom-1_traditional.ply").is_file()
-    header = table.splitlines()[1]
+    header = table.splitlines()[2]  # after the title and the estimate note
     assert header.index("traditional_cm2") < header.index("angled:22.5_cm2")
     assert "steerable/traditional" not in header
     document = json.loads((out / "coverage.json").read_text())

@@ -62,7 +62,8 @@ def test_past_full_closure_nothing_moves():
 
 def test_stations_are_close_enough_and_end_at_the_tip():
     chain = InstrumentChain(LAB_DESIGN)
-    tip, frames = chain.frames(np.eye(4)[None], q_of(tendon=0.9 * MM, roll=0.3, advance=6 * MM), spacing=0.3 * MM)
+    tip, stations = chain.frames(np.eye(4)[None], q_of(tendon=0.9 * MM, roll=0.3, advance=6 * MM), spacing=0.3 * MM)
+    frames = stations.frames()
     np.testing.assert_allclose(frames[0, -1], tip[0], atol=1e-15)
     np.testing.assert_allclose(frames[0, 0, :3, 3], 0.0, atol=1e-15)  # from the channel exit
     gaps = np.linalg.norm(np.diff(frames[0, :, :3, 3], axis=0), axis=1)

@@ -1,6 +1,7 @@
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
+import pytest
 
 from larynx_sim.sim.coverage.batch import run_coverage_batch
 from larynx_sim.sim.coverage.run import CoverageJob, CoverageParams
@@ -145,3 +146,22 @@ def _running(pid: int) -> bool:
             return handle.read().split(") ")[-1][0] != "Z"
     except FileNotFoundError:
         return False
+
+
+def test_the_output_folder_s_maps_and_json_carry_the_incidence_and_the_estimate(phantom_scenes, tmp_path):
+    import json
+
+    from larynx_sim.analysis.coverage_map import read_coverage_map
+    from larynx_sim.sim.coverage.outputs import CoverageBatch
+    from larynx_sim.sim.coverage.run import CoverageJob, CoverageParams
+    from larynx_sim.sim.scene.builder import SceneDescription
+
+    job = CoverageJob(SceneDescription("phantom-1", "steerable"), CoverageParams(configs=120, rays=80, seed=2))
+    batch = CoverageBatch.run([job])
+    batch.write(tmp_path / "out", pictures=False, report=False)
+    run, stored = batch.runs[0], read_coverage_map(tmp_path / "out" / "phantom-1_steerable.ply")
+    np.testing.assert_array_equal(stored.configs, run.configs_reached)
+    np.testing.assert_array_equal(stored.counted, run.incidence)
+    estimate = json.loads((tmp_path / "out" / "coverage.json").read_text())["runs"][0]["estimate"]
+    assert estimate["witnessed_cm2"] == pytest.approx(batch.records[0]["area_cm2"], abs=1e-5)
+    assert estimate["units"] == 120 and set(estimate) >= {"iid", "extrapolation", "sample_coverage"}

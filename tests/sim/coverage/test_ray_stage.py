@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from larynx_sim.sim.coverage.laser import beam_rays
-from larynx_sim.sim.coverage.ray_stage import cast_coverage
+from larynx_sim.sim.coverage.ray_stage import LaserPass, cast_coverage
 from larynx_sim.sim.coverage.sampler import sample_configurations
 from larynx_sim.sim.scene.rays import EmbreeRayEngine, MujocoRayEngine, visible_from
 
@@ -20,8 +20,9 @@ def samples(phantom_scenes):
     return built, sample_configurations(built, 120, seed=11)
 
 
-def _reference(engine, samples, rng):
-    """One configuration at a time, through the checked public calls."""
+def _reference(engine, samples, rng, configs=None):
+    """One configuration at a time, through the checked public calls; `configs`, if
+    given, (reached, seen) (F,) counts of the configurations that reached / saw each face."""
     built, s = samples
     e = built.description.endoscope
     faces = len(engine.mesh.faces)
@@ -38,6 +39,9 @@ def _reference(engine, samples, rng):
         seen = visible_from(engine, camera[:3, 3], reached.point[ok], reached.face[ok], camera[:3, 2],
                             e.camera_fov, e.camera_near, e.camera_far)
         np.add.at(seen_hits, reached.face[ok][seen], 1)
+        if configs is not None:
+            configs[0][np.unique(reached.face[ok])] += 1
+            configs[1][np.unique(reached.face[ok][seen])] += 1
     return hits, seen_hits
 
 
@@ -93,3 +97,40 @@ def test_same_rng_same_result_and_beam_rays_stay_in_the_cone(samples):
     _, d = beam_rays(s.tip_poses[0], 2000, HALF_ANGLE, np.random.default_rng(0))
     cos = d @ s.tip_poses[0][:3, 2]
     assert cos.min() >= math.cos(HALF_ANGLE) - 1e-6 and np.allclose(np.linalg.norm(d, axis=1), 1, atol=1e-6)
+
+
+def test_incidence_counts_are_the_configurations_that_reached_each_face(samples):
+    """configs_reached[f]: how many configurations lased face f (not how many rays);
+    configs_seen[f]: how many saw it while lasing it (the estimators' incidence)."""
+    built, s = samples
+    engine = EmbreeRayEngine(built.anatomy.scored)
+    stage = cast_coverage(engine, s.tip_poses, s.camera_poses, RAYS, HALF_ANGLE, RANGE,
+                          built.description.endoscope, np.random.default_rng(5))
+    faces = len(engine.mesh.faces)
+    counts = (np.zeros(faces, int), np.zeros(faces, int))
+    _reference(engine, samples, np.random.default_rng(5), counts)
+    assert counts[0].max() > 1 and (stage.configs_reached < stage.hits).any()  # rays per face exceed configs
+    assert np.abs(stage.configs_reached - counts[0]).sum() <= 1e-3 * counts[0].sum()  # float32 range cut
+    assert np.abs(stage.configs_seen - counts[1]).sum() <= 1e-3 * counts[1].sum()
+    np.testing.assert_array_equal(stage.configs_reached > 0, stage.hits > 0)
+    np.testing.assert_array_equal(stage.configs_seen > 0, stage.seen_hits > 0)
+
+
+def test_casting_in_steps_is_casting_at_once(samples):
+    """The laser pass of a run grown in steps (the stopping rule) and its kept prefixes."""
+    built, s = samples
+    engine = EmbreeRayEngine(built.anatomy.scored)
+    args = (engine, RAYS, HALF_ANGLE, RANGE, built.description.endoscope)
+    once = cast_coverage(engine, s.tip_poses, s.camera_poses, RAYS, HALF_ANGLE, RANGE,
+                         built.description.endoscope, np.random.default_rng(4))
+    steps = LaserPass(*args, np.random.default_rng(4), marks=(15, 70))
+    for a, b in ((0, 20), (20, 21), (21, 120)):  # cuts off the 64-configuration batches
+        steps.cast(s.tip_poses[a:b], s.camera_poses[a:b])
+    grown = steps.result()
+    for name in ("hits", "seen_hits", "first_reached", "first_seen", "configs_reached", "configs_seen"):
+        np.testing.assert_array_equal(getattr(grown, name), getattr(once, name), err_msg=name)
+    prefix = cast_coverage(engine, s.tip_poses[:70], s.camera_poses[:70], RAYS, HALF_ANGLE, RANGE,
+                           built.description.endoscope, np.random.default_rng(4))
+    np.testing.assert_array_equal(steps.prefix_counts[70][0], prefix.configs_reached)
+    np.testing.assert_array_equal(steps.prefix_counts[70][1], prefix.configs_seen)
+    assert set(steps.prefix_counts) == {15, 70}

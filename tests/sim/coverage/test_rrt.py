@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 from larynx_sim.models.errors import LarynxSimError, StartCollision
-from larynx_sim.sim.coverage.rrt import normalized_start, sample_rrt
+from larynx_sim.sim.coverage import rrt
+from larynx_sim.sim.coverage.rrt import RRT, normalized_start, sample_rrt
 from larynx_sim.sim.coverage.validity import REASONS, VALID, LabPoses
 from larynx_sim.sim.scene.configuration import ConfigurationBox
 
@@ -39,9 +40,10 @@ class FakeValidity:
         return reason, self.poses(q)
 
 
-def sequential_rrt(validity, box, start, n, seed, step=0.06):
+def sequential_rrt(validity, box, start, n, seed, step=0.06, allowance=10_000):
     """The algorithm as written in facts.md, one target at a time, with transit nodes
-    (valid but for the bounds: in the tree, not sampled; at most n)."""
+    (valid but for the bounds: in the tree, not sampled; at most `allowance` more than
+    the configurations accepted so far)."""
     rng = np.random.default_rng(seed)
     nodes = [np.asarray(start, dtype=float)]
     out, transit = [], 0
@@ -62,7 +64,7 @@ def sequential_rrt(validity, box, start, n, seed, step=0.06):
         if reason == VALID:
             nodes.append(u)
             out.append(q)
-        elif reason == 3 and transit < n:
+        elif reason == 3 and transit < len(out) + allowance:
             nodes.append(u)
             transit += 1
     return np.array(out)
@@ -76,6 +78,37 @@ def test_batched_rrt_is_the_sequential_rrt():
     np.testing.assert_allclose(got.q, want, rtol=1e-12, atol=1e-15)
     assert got.attempts == got.q.shape[0] + sum(got.rejections.values())
     assert set(got.rejections) == set(REASONS) | {"duplicate"}
+
+
+def test_the_transit_bound_is_the_sequential_one_where_it_binds(monkeypatch):
+    monkeypatch.setattr(rrt, "_TRANSIT_ALLOWANCE", 0)  # transit nodes at most as many as accepted ones
+
+    class MostlyOutside(FakeValidity):
+        def reasons(self, q):
+            reason, poses = super().reasons(q)
+            u = (q[:, 1] - BOX.lower[1]) / (BOX.upper[1] - BOX.lower[1])
+            reason[(reason == VALID) & (u > 0.55)] = 3
+            return reason, poses
+
+    validity = MostlyOutside(BOX)
+    start = normalized_start(BOX, np.zeros(6))
+    got = sample_rrt(validity, BOX, start, 200, seed=7)
+    np.testing.assert_allclose(got.q, sequential_rrt(validity, BOX, start, 200, seed=7, allowance=0), rtol=1e-12)
+    assert not np.allclose(got.q, sequential_rrt(validity, BOX, start, 200, seed=7))  # the bound mattered
+
+
+def test_growing_in_steps_gives_one_run_s_configurations():
+    """The prefix property the stopping rule rests on: a tree grown to 60, then 150, then
+    400 configurations holds exactly those of one run to 400, whose first 60 are a run of 60."""
+    validity = FakeValidity(BOX)
+    start = normalized_start(BOX, np.array([0, -1.0, 0, 0, 0, -0.012]))
+    tree = RRT(validity, BOX, start, seed=11)
+    steps = [tree.grow(n) for n in (60, 150, 400)]
+    whole = sample_rrt(validity, BOX, start, 400, seed=11)
+    np.testing.assert_array_equal(steps[-1].q, whole.q)
+    np.testing.assert_array_equal(steps[0].q, sample_rrt(validity, BOX, start, 60, seed=11).q)
+    np.testing.assert_array_equal(steps[1].q, whole.q[:150])
+    assert steps[-1].attempts == whole.attempts and steps[-1].rejections == whole.rejections
 
 
 def test_steps_are_exactly_the_step_and_fixed_components_stay_fixed():

@@ -114,3 +114,65 @@ def test_bad_parameters_are_refused():
         CoverageParams(configs=150, checkpoints=(200,))
     with pytest.raises(ParameterError, match="--configs 1000000 x --rays 100000 is not allowed"):
         CoverageParams(configs=1_000_000, rays=100_000)
+
+
+def test_incidence_is_counted_under_each_protocol(small_run):
+    """A face is covered exactly where its count under that measure is > 0, and the
+    paper protocol counts the laser's configurations where its camera pass saw the face."""
+    for measure, counts in small_run.incidences.items():
+        np.testing.assert_array_equal(counts > 0, small_run.masks[measure], err_msg=measure)
+    np.testing.assert_array_equal(small_run.incidences["paper"][small_run.camera_seen],
+                                  small_run.configs_reached[small_run.camera_seen])
+    assert small_run.configs_reached.max() <= SMALL.configs and small_run.configs_reached.max() > 1
+    assert set(small_run.prefix_counts) == {18, 37, 75}  # configs / 8, / 4, / 2
+
+
+def test_a_converging_run_is_a_prefix_of_a_longer_run(monkeypatch):
+    """--until-converged grows one tree with one random stream: where it stops, it is
+    the run of that many configurations; its record says how far it grew and why."""
+    from larynx_sim.sim.coverage import run as run_module
+
+    monkeypatch.setattr(run_module, "FIRST_STAGE", 40)
+    grown = run_coverage(CoverageJob(PHANTOM, replace(SMALL, configs=200, rays=60, until_converged_pct=0.1)))
+    plain = run_coverage(CoverageJob(PHANTOM, replace(SMALL, configs=200, rays=60)))
+    assert grown.growth["stopped"] == "cap" and grown.growth["configs"] == 200 == len(grown.q)
+    assert [s["configs"] for s in grown.growth["stages"]] == [40, 80, 160, 200]
+    for name in ("hits", "seen_hits", "camera_seen", "configs_reached", "configs_seen", "q"):
+        np.testing.assert_array_equal(getattr(grown, name), getattr(plain, name), err_msg=name)
+    assert grown.growth["stages"][0]["last_doubling_pct"] is None
+    areas = [s["area_cm2"] for s in grown.growth["stages"]]
+    assert areas == sorted(areas)  # each stage holds the one before it
+
+
+@pytest.mark.parametrize("undetected, stopped, cap", [(0.0, "converged", 2560), (None, "cap", 320)])
+def test_a_converging_run_stops_once_both_criteria_hold(monkeypatch, undetected, stopped, cap):
+    """The rule, with the estimate standing in: nothing left to find stops the run at the
+    first doubling that added under PCT % (50 here); an estimate that cannot bound what is left
+    (None) runs it to the cap."""
+    from larynx_sim.analysis import coverage_estimate
+    from larynx_sim.sim.coverage import run as run_module
+
+    class Nothing:
+        def __init__(self, areas, counts):
+            self.undetected = undetected
+
+    monkeypatch.setattr(run_module, "FIRST_STAGE", 40)
+    monkeypatch.setattr(coverage_estimate, "discovery_extrapolation", Nothing)
+    run = run_coverage(CoverageJob(PHANTOM, replace(SMALL, configs=cap, rays=60, until_converged_pct=50.0)))
+    stages = run.growth["stages"]
+    assert run.growth["stopped"] == stopped and len(run.q) == stages[-1]["configs"]
+    gains = [s["last_doubling_pct"] for s in stages[1:]]
+    if stopped == "converged":
+        assert gains[-1] < 50.0 and all(g >= 50.0 for g in gains[:-1]) and len(run.q) < cap, gains
+    else:
+        assert len(run.q) == cap and stages[-1]["undetected_pct"] is None
+
+
+@pytest.mark.parametrize("changes, message", [
+    ({"until_converged_pct": 0.0}, "a percentage in"),
+    ({"until_converged_pct": 2.0, "configs": 9_000}, "the cap must be at least 10000"),
+    ({"until_converged_pct": 2.0, "configs": 20_000, "checkpoints": (100,)}, "--checkpoints is not allowed"),
+])
+def test_bad_stopping_rules_are_refused(changes, message):
+    with pytest.raises(ParameterError, match=message):
+        replace(SMALL, **changes)

@@ -96,6 +96,14 @@ def test_total_area_is_pinned(areas, protocol, fiber):
         f"deviations): the science changed; if that was meant, re-measure the seed spread (module docstring)")
 
 
+@pytest.mark.parametrize("protocol, fiber", list(PINNED))
+def test_same_seed_same_area_as_before_the_sampler_was_made_faster(areas, protocol, fiber):
+    """The sampler and ray stage were rewritten for speed (issue 22) without changing what
+    they compute: seed 0 gives the areas of the code before, within 0.1 % (a
+    floating-point reordering may flip a borderline validity test, no more)."""
+    assert areas[(protocol, fiber)]["area_cm2"] == pytest.approx(PINNED[(protocol, fiber)][0], rel=1e-3)
+
+
 def _region_area(values: dict, regions: tuple[str, ...]) -> float:
     return sum(values["regions"][region]["area_cm2"] for region in regions)
 

@@ -76,10 +76,15 @@ def test_coverage_writes_the_page_whose_table_is_coverage_json(coverage_folder):
     for row, expected in zip(rows, document["summary"]):
         assert [c[0] for c in row[:4]] == [expected["anatomy"], expected["region"] or "whole surface",
                                            expected["fiber"], "paper"]
-        values = [float(c[1]) for c in row[5:]]
+        values = [float(c[1]) for c in row[5:7] + row[10:]]
         assert values == [expected[k] for k in ("area_cm2_mean", "area_cm2_std", "laser_cm2_mean",
                                                 "paper_cm2_mean", "strict_cm2_mean", "scored_area_cm2")]
         assert row[5][0] == f"{expected['area_cm2_mean']:.3f}"
+        estimate = expected.get("estimate")
+        if estimate and estimate["asymptote_cm2"] is not None:  # the estimate beside the witnessed area
+            assert float(row[8][1]) == estimate["asymptote_cm2"] >= expected["area_cm2_mean"]
+        else:
+            assert row[8][0] == "-"
     assert html.count(plotly_bundle()[0]) == 1 and "<script src" not in html  # plotly.js inline once, offline
     assert 'id="convergence-plot"' in html and 'id="ratio-plot"' in html and 'id="tissue-map"' in html
     assert document["versions"]["git_revision"]["commit"][:12] in html
@@ -91,12 +96,23 @@ def test_the_page_is_the_same_for_the_same_folder(coverage_folder):
     assert kind == "coverage" and html == (coverage_folder / "report.html").read_text()
 
 
-def test_without_checkpoints_the_page_says_how_to_get_convergence(coverage_folder):
+def test_without_checkpoints_the_convergence_plot_shows_the_run_s_end_and_its_extrapolation(coverage_folder):
+    from larynx_sim.analysis.report.figures import convergence_figure, extrapolated_curve
+
     document = json.loads((coverage_folder / "coverage.json").read_text())
     for run in document["runs"]:
         del run["convergence"]
     text = "".join(coverage_body(document, None, []))
-    assert "run with --checkpoints" in text and "convergence-plot" not in text
+    assert "convergence-plot" in text and "--checkpoints" in text
+    figure = convergence_figure(document["runs"], "paper", False)
+    solid = [t for t in figure.data if t.mode == "lines+markers"]
+    assert [list(t.x) for t in solid] == [[r["configs"]] for r in document["runs"]]
+    for run in document["runs"]:
+        curve = extrapolated_curve(run)
+        if curve is not None:  # from the witnessed area at N to 8 N, inside its band
+            assert curve["configs"][0] == run["configs"] and curve["configs"][-1] == 8 * run["configs"]
+            assert curve["area"][0] == pytest.approx(run["estimate"]["witnessed_cm2"])
+            assert all(lo - 1e-9 <= a <= hi + 1e-9 for lo, a, hi in zip(curve["low"], curve["area"], curve["high"]))
 
 
 def test_no_report_skips_the_page(tmp_path, capsys):
@@ -476,8 +492,9 @@ def test_the_table_shows_coverage_json_s_numbers(browser_page):
             "scored_area_cm2")
     for row, expected in zip(rows, document["summary"]):
         assert row[0][0] == expected["anatomy"] and row[2][0] == expected["fiber"]
-        assert [float(value) for _, value in row[5:]] == [expected[k] for k in keys]
-        assert [text for text, _ in row[5:]] == [f"{expected[k]:.3f}" for k in keys]
+        shown = row[5:7] + row[10:]  # between them the interval and the estimate (checked offline)
+        assert [float(value) for _, value in shown] == [expected[k] for k in keys]
+        assert [text for text, _ in shown] == [f"{expected[k]:.3f}" for k in keys]
 
 
 @needs_chromium

@@ -56,6 +56,7 @@ class StandInStudy:
     target_regions: tuple = ()
     search: dict = field(default_factory=dict)
     base: Design = LAB_DESIGN
+    baseline: str = "n10"
 
 
 @dataclass(frozen=True)

@@ -26,6 +26,7 @@ from plyfile import PlyData, PlyElement, PlyListProperty, PlyParseError
 from larynx_sim.models.anatomy.surfaces import TriangleMesh, face_mask
 from larynx_sim.models.errors import InputFileError, ParameterError
 from larynx_sim.models.files.atomic_files import atomic_write_bytes
+from larynx_sim.models.files.input_files import MESH_LIMIT, read_bytes
 from larynx_sim.models.units import M_PER_MM
 
 CM2_PER_M2 = 1.0e4  # 1 m^2 = (100 cm)^2
@@ -190,13 +191,10 @@ def coverage_areas(mesh: TriangleMesh, covered: np.ndarray, regions: np.ndarray 
 def _read_ply(path: str | Path) -> PlyData:
     """The PLY at `path` (binary or ascii), triangle lists read fast; InputFileError if unreadable."""
     source = str(path)
+    data = read_bytes(path, "coverage map", MESH_LIMIT)
     try:
-        return PlyData.read(source, known_list_len={"face": {"vertex_indices": 3}})
-    except FileNotFoundError:
-        raise InputFileError(f"coverage map {source!r} does not exist") from None
-    except OSError as exc:
-        raise InputFileError(f"coverage map {source!r} cannot be read ({exc})") from None
-    except (PlyParseError, ValueError) as exc:
+        return PlyData.read(io.BytesIO(data), known_list_len={"face": {"vertex_indices": 3}})
+    except (PlyParseError, ValueError, EOFError) as exc:
         raise InputFileError(f"{source}: not a readable triangle PLY ({exc})") from None
 
 

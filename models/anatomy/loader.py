@@ -23,6 +23,7 @@ import numpy as np
 from larynx_sim.models.anatomy.mesh_io import MESH_SUFFIXES, UNIT_SCALE, check_units, load_mesh
 from larynx_sim.models.anatomy.surfaces import Anatomy, TriangleMesh
 from larynx_sim.models.errors import InputFileError, ParameterError
+from larynx_sim.models.files.input_files import read_text
 
 TOML_NAME = "anatomy.toml"
 TISSUE_NAME = "tissue.stl"
@@ -110,9 +111,10 @@ def _from_folder(folder: Path, units: str | None, entry_mm, toward_mm) -> Anatom
         raise InputFileError(f"anatomy folder '{folder}' has no {TOML_NAME}")
     if not (folder / TISSUE_NAME).is_file() and not (folder / SCORED_NAME).is_file():
         raise InputFileError(f"anatomy folder '{folder}' has neither {TISSUE_NAME} nor {SCORED_NAME}")
+    text = read_text(toml_path, "anatomy file")
     try:
-        cfg = tomllib.loads(toml_path.read_text(encoding="utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        cfg = tomllib.loads(text)
+    except (tomllib.TOMLDecodeError, RecursionError) as exc:
         raise InputFileError(f"{where} is not valid TOML: {' '.join(str(exc).split())}") from None
     unknown = sorted(set(cfg) - set(TOML_KEYS))
     if unknown:

@@ -7,14 +7,17 @@ message naming the file and the problem.
 
 from __future__ import annotations
 
+import io
 import os
 from pathlib import Path
-import struct
+import warnings
 
 import numpy as np
 
+from larynx_sim.models.anatomy.stl_file import read_stl_file
 from larynx_sim.models.anatomy.surfaces import TriangleMesh
-from larynx_sim.models.errors import InputFileError, ParameterError
+from larynx_sim.models.errors import InputFileError, InternalError, ParameterError
+from larynx_sim.models.files.input_files import MESH_LIMIT, check_input_file, read_bytes
 
 MESH_SUFFIXES = (".stl", ".obj", ".ply")
 UNIT_SCALE = {"mm": 1.0e-3, "m": 1.0}  # file unit -> metres per unit
@@ -25,9 +28,9 @@ _ZERO_AREA_REL = 1.0e-14
 
 
 MIN_FACES = 4  # a surface that can bound a volume; MuJoCo refuses meshes of fewer than 4 vertices
-MAX_FACES = 10_000_000  # about 1 GB through decomposition and ray scenes; the shared scans have < 100,000
-
-
+# Largest mesh: 2 million faces (20 times the largest shared scan, < 100,000), about 1 GB
+# while it is read and cleaned; the file itself is at most MESH_LIMIT bytes.
+MAX_FACES = 2_000_000
 def check_units(units: str) -> float:
     """Metres per file unit for `units` ("mm" or "m"); ParameterError otherwise."""
     if units not in UNIT_SCALE:
@@ -40,35 +43,23 @@ def _one_line(exc: BaseException) -> str:
     return text[:200]
 
 
-def _check_stl_bytes(path: Path, size: int) -> None:
-    """Refuse a binary STL whose triangle count promises more bytes than the file has."""
-    with path.open("rb") as f:
-        head = f.read(1024)
-    if size >= 84 and size == 84 + 50 * struct.unpack("<I", head[80:84])[0]:
-        return  # binary, whatever its header says
-    if b"\0" not in head:  # text: an ASCII STL starts with "solid"
-        if head.lstrip()[:5].lower() == b"solid":
-            return
-        raise InputFileError(f"mesh file '{path}' is text but not an ASCII STL (no 'solid' header)")
-    if size < 84:
-        raise InputFileError(
-            f"mesh file '{path}' is truncated: {size} bytes, a binary STL needs at least 84"
-        )
-    n_tri = struct.unpack("<I", head[80:84])[0]
-    expected = 84 + 50 * n_tri
-    if size < expected:
-        raise InputFileError(
-            f"mesh file '{path}' is a truncated binary STL: header promises {n_tri} "
-            f"triangles ({expected} bytes), the file has {size} bytes"
-        )
-
-
-def _read_raw(path: Path):
-    """(vertices, faces) as read by trimesh, unprocessed, in file units."""
+def read_raw_mesh(path: Path):
+    """(vertices, faces) in file units, unprocessed: STL by models.anatomy.stl_file, OBJ
+    and PLY by trimesh, from at most MESH_LIMIT bytes."""
+    if path.suffix.lower() == ".stl":
+        return read_stl_file(path, MESH_LIMIT)
+    data = read_bytes(path, "mesh file", MESH_LIMIT)
+    if path.suffix.lower() == ".obj" and b"\0" in data[:1024]:
+        raise InputFileError(f"mesh file '{path}' is binary data, not a text OBJ")
     import trimesh
 
     try:
-        loaded = trimesh.load(str(path), force="mesh", process=False)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # trimesh's and numpy's notes on a bad file: the error says it
+            loaded = trimesh.load(io.BytesIO(data), file_type=path.suffix[1:].lower(), force="mesh", process=False)
+    except ImportError as exc:  # a reader's optional dependency: our installation's fault, not the file's
+        raise InternalError(f"reading {path.suffix[1:].upper()} needs the Python module {exc.name!r}, which is "
+                            f"not installed ({_one_line(exc)})") from None
     except Exception as exc:  # trimesh raises many kinds for unparsable input
         raise InputFileError(
             f"mesh file '{path}' could not be read as {path.suffix[1:].upper()}: "
@@ -79,6 +70,17 @@ def _read_raw(path: Path):
     if faces is None or vertices is None or len(faces) == 0:
         raise InputFileError(f"mesh file '{path}' has no triangles (zero faces)")
     return np.asarray(vertices, dtype=np.float64), np.asarray(faces, dtype=np.int64)
+
+
+def _check_span(path: Path, vertices: np.ndarray, units: str) -> None:
+    """ParameterError unless the bounding box of `vertices` [m] spans a larynx."""
+    span_mm = float(np.linalg.norm(vertices.max(axis=0) - vertices.min(axis=0))) * 1e3
+    lo, hi = (s * 1e3 for s in SPAN_RANGE_M)
+    if not lo <= span_mm <= hi:
+        raise ParameterError(
+            f"mesh '{path.name}' spans {span_mm:.3g} mm with --units {units}; "
+            f"a larynx spans {lo:.0f}-{hi:.0f} mm (wrong units?)"
+        )
 
 
 def _clean(path: Path, vertices: np.ndarray, faces: np.ndarray):
@@ -128,34 +130,24 @@ def _drop_duplicate_faces(faces: np.ndarray) -> np.ndarray:
 def load_mesh(path: str | os.PathLike, units: str) -> TriangleMesh:
     """Read an STL (binary or ASCII), OBJ or PLY file as one triangle mesh [m].
 
-    units: what the file's numbers are, "mm" or "m". Duplicate vertices are merged,
+    units: what the file's numbers are, "mm" or "m". At most MESH_LIMIT bytes
+    (models.files.input_files) and MAX_FACES faces. Duplicate vertices are merged,
     zero-area faces and unreferenced vertices dropped. The bounding-box diagonal must
-    lie in 20-300 mm, else ParameterError (most likely the wrong units).
+    lie in 20-300 mm, else ParameterError (most likely the wrong units), checked before
+    any arithmetic on the coordinates (1e30 mm would overflow it).
     """
     scale = check_units(units)
     path = Path(path)
-    if not path.exists():
-        raise InputFileError(f"mesh file '{path}' does not exist")
-    if path.is_dir():
-        raise InputFileError(
-            f"mesh file '{path}' is a directory, expected a file ({', '.join(MESH_SUFFIXES)})"
-        )
     suffix = path.suffix.lower()
-    if suffix not in MESH_SUFFIXES:
+    if not path.is_dir() and path.exists() and suffix not in MESH_SUFFIXES:
         raise InputFileError(
             f"mesh file '{path}' has suffix {suffix or '(none)'!r}; "
             f"allowed: {', '.join(MESH_SUFFIXES)}"
         )
-    size = path.stat().st_size
-    if size == 0:
+    check_input_file(path, "mesh file", MESH_LIMIT)
+    if path.is_file() and path.stat().st_size == 0:
         raise InputFileError(f"mesh file '{path}' is empty (0 bytes)")
-    if suffix == ".stl":
-        _check_stl_bytes(path, size)
-    elif suffix == ".obj":
-        with path.open("rb") as f:
-            if b"\0" in f.read(1024):
-                raise InputFileError(f"mesh file '{path}' is binary data, not a text OBJ")
-    vertices, faces = _read_raw(path)
+    vertices, faces = read_raw_mesh(path)
     if not np.isfinite(vertices).all():
         bad = int((~np.isfinite(vertices)).any(axis=1).sum())
         raise InputFileError(f"mesh file '{path}' has {bad} vertices with NaN or inf coordinates")
@@ -164,16 +156,11 @@ def load_mesh(path: str | os.PathLike, units: str) -> TriangleMesh:
     if len(faces) > MAX_FACES:
         raise ParameterError(f"mesh file '{path}' has {len(faces)} faces: at most {MAX_FACES} are allowed "
                              "(decimate it first)")
+    _check_span(path, vertices[np.unique(faces)] * scale, units)
     vertices, faces = _clean(path, vertices, faces)
     if len(faces) < MIN_FACES:
         raise InputFileError(f"mesh file '{path}' has {len(faces)} usable face(s) and {len(vertices)} vertices: "
                              f"a tissue surface needs at least {MIN_FACES} faces")
     vertices = vertices * scale
-    span_mm = float(np.linalg.norm(vertices.max(axis=0) - vertices.min(axis=0))) * 1e3
-    lo, hi = (s * 1e3 for s in SPAN_RANGE_M)
-    if not lo <= span_mm <= hi:
-        raise ParameterError(
-            f"mesh '{path.name}' spans {span_mm:.3g} mm with --units {units}; "
-            f"a larynx spans {lo:.0f}-{hi:.0f} mm (wrong units?)"
-        )
+    _check_span(path, vertices, units)
     return TriangleMesh(vertices=np.ascontiguousarray(vertices), faces=np.ascontiguousarray(faces))

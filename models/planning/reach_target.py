@@ -28,13 +28,13 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
+from larynx_sim.models.anatomy.mesh_io import read_raw_mesh
 from larynx_sim.models.anatomy.surfaces import Anatomy, TriangleMesh, closest_points_on_triangles
 from larynx_sim.models.errors import InputFileError, ParameterError
 from larynx_sim.models.files.input_files import read_text
 from larynx_sim.models.planning.reach_params import MAX_RADIUS, ON_SURFACE_TOLERANCE
 
 MATCH_TOLERANCE = 0.01e-3  # [m] a selected face's centroid vs the scored face's
-MAX_SELECTION_BYTES = 200_000_000  # a face file larger than this is refused before reading
 SELECTION_SUFFIXES = (".csv", ".ply", ".stl", ".obj")
 
 
@@ -149,17 +149,11 @@ def _faces_from_csv(path: Path, n_faces: int) -> np.ndarray:
 
 
 def _faces_from_mesh(path: Path, mesh: TriangleMesh) -> np.ndarray:
-    import trimesh
-
-    try:
-        loaded = trimesh.load(str(path), force="mesh", process=False)
-    except Exception as exc:  # trimesh raises many kinds for unparsable input
-        raise InputFileError(f"face selection '{path}' could not be read as a mesh: "
-                             f"{' '.join(str(exc).split())[:200]}") from None
-    faces = getattr(loaded, "faces", None)
-    if faces is None or len(faces) == 0:
-        return np.zeros(0, dtype=np.int64)
-    selected = np.asarray(loaded.vertices, dtype=float)[np.asarray(faces)].mean(axis=1) * 1e-3  # mm -> m
+    vertices, faces = read_raw_mesh(path)  # at most MESH_LIMIT bytes, a named problem of the file
+    if faces.min() < 0 or faces.max() >= len(vertices):
+        raise InputFileError(f"face selection '{path}' has face indices outside its {len(vertices)} vertices")
+    with np.errstate(all="ignore"):  # 1e300 mm overflows: refused just below
+        selected = vertices[faces].mean(axis=1) * 1e-3  # mm -> m
     if not np.all(np.isfinite(selected)):
         raise InputFileError(f"face selection '{path}' has non-finite vertices")
     distance, index = cKDTree(_centroids(mesh)).query(selected)
@@ -178,8 +172,6 @@ def target_from_file(mesh: TriangleMesh, path) -> ReachTarget:
         raise InputFileError(f"face selection '{path}' does not exist or is not a file")
     if path.suffix.lower() not in SELECTION_SUFFIXES:
         raise ParameterError(f"--faces '{path}' is not allowed: must be one of {', '.join(SELECTION_SUFFIXES)}")
-    if path.stat().st_size > MAX_SELECTION_BYTES:
-        raise ParameterError(f"--faces '{path}' is larger than {MAX_SELECTION_BYTES // 1_000_000} MB")
     if path.suffix.lower() == ".csv":
         faces = _faces_from_csv(path, len(mesh.faces))
     else:

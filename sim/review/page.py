@@ -32,6 +32,7 @@ from larynx_sim.analysis.report.sections import MapRun, TissueMaps
 from larynx_sim.models.endoscope.instrument_choice import run_stem
 from larynx_sim.models.errors import InputFileError, LarynxSimError, ParameterError
 from larynx_sim.models.files.atomic_files import atomic_write_text
+from larynx_sim.models.files.input_files import RESULT_LIMIT, read_text
 
 DESIGNS = "designs"  # DIR/designs/<NN>_<label>.toml of a sweep
 KINDS = {"coverage": "coverage.json", "sweep": "sweep.json", "phantom": "phantom.json"}
@@ -61,9 +62,10 @@ def folder_kind(folder: Path) -> str:
 
 
 def _document(path: Path) -> dict:
+    text = read_text(path, "results document", limit=RESULT_LIMIT)
     try:
-        document = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        document = json.loads(text)
+    except (json.JSONDecodeError, RecursionError) as exc:
         raise InputFileError(f"{str(path)!r} cannot be read as JSON: {exc}") from None
     if not isinstance(document, dict):
         raise InputFileError(f"{str(path)!r} is not a larynx-sim results document (not a JSON object)")
@@ -152,7 +154,7 @@ def _sweep_maps(folder: Path, document: dict, max_faces: int) -> tuple[TissueMap
     for (design, name, fiber), job in firsts.items():
         label = f"{design} / {name} / {fiber}"
         try:
-            entry = json.loads((folder / JOBS / f"{job['key']}.json").read_text(encoding="utf-8"))
+            entry = json.loads(read_text(folder / JOBS / f"{job['key']}.json", "job record", limit=RESULT_LIMIT))
             if "map" not in entry:
                 notes.append(f"no map for {label}: jobs/{job['key']}.json holds none (an earlier larynx-sim's)")
                 continue

@@ -209,9 +209,9 @@ def read_entry(folder: Path, sweep_job: SweepJob) -> tuple[dict, str] | None:
     job's (it is then computed again). An entry without "map" (an earlier larynx-sim's)
     is kept: that job has no map on the page."""
     try:
-        text = (folder / f"{sweep_job.key}.json").read_text(encoding="utf-8")
+        text = read_text(folder / f"{sweep_job.key}.json", "job record", limit=RESULT_LIMIT)
         entry = json.loads(text)
-    except (OSError, UnicodeDecodeError, ValueError):
+    except (LarynxSimError, ValueError, RecursionError):
         return None
     if not isinstance(entry, dict) or entry.get("key") != sweep_job.key or not isinstance(entry.get("record"), dict):
         return None

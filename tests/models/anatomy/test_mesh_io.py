@@ -115,7 +115,7 @@ def test_missing_file(tmp_path):
 
 def test_directory(tmp_path):
     (tmp_path / "d.stl").mkdir()
-    with pytest.raises(InputFileError, match=r"d.stl' is a directory"):
+    with pytest.raises(InputFileError, match=r"d.stl' is a folder"):
         load_mesh(tmp_path / "d.stl", "mm")
 
 
@@ -143,7 +143,7 @@ def test_truncated_binary_stl(tmp_path):
 
 def test_ascii_stl_without_a_complete_facet(tmp_path):
     (tmp_path / "bad.stl").write_text("solid x\nfacet normal 0 0 1\nouter loop\nvertex 1 2\n")
-    with pytest.raises(InputFileError, match=r"bad.stl' has no triangles"):
+    with pytest.raises(InputFileError, match=r"bad.stl' line 4: 'vertex 1 2' is not 'vertex x y z'"):
         load_mesh(tmp_path / "bad.stl", "mm")
 
 

@@ -14,8 +14,8 @@ def test_read_text_names_the_file_and_what_it_is(tmp_path):
     binary.write_bytes(b"\xff\xfe\x00bad")
     with pytest.raises(InputFileError, match=r"calibration file '.*b.toml' cannot be read"):
         read_text(binary, "calibration file")
-    with pytest.raises(InputFileError, match="cannot be read"):
-        read_text(tmp_path, "trajectory file")  # a folder
+    with pytest.raises(InputFileError, match="is a folder: give a file"):
+        read_text(tmp_path, "trajectory file")
 
 
 def test_parse_toml_refuses_bad_syntax_with_the_source():

@@ -71,12 +71,20 @@ class _TomlMixin:
     SECTION: str
     KEYS: dict[str, _Key]
     OPTIONAL: tuple[str, ...] = ()  # fields that may be None (left out of the file)
+    RANGES: dict[str, tuple[float, float, str]] = {}  # attr -> physical [low, high] in SI, and why
 
     def _validate_numbers(self) -> None:
+        """Every field a finite number, and inside its physical range (RANGES)."""
         for attr, key in self.KEYS.items():
             value = getattr(self, attr)
             if value is not None or attr not in self.OPTIONAL:
                 _check_number(self.SECTION, key, value)
+        for attr, (low, high, why) in self.RANGES.items():
+            value = getattr(self, attr)
+            if value is not None and not low <= value <= high:
+                key = self.KEYS[attr]
+                raise _fail(self.SECTION, key, value, f"must be in [{key.from_si(low):g}, {key.from_si(high):g}] "
+                                                      f"{key.unit or ''}".rstrip() + f" ({why})")
 
     def _positive(self, *attrs: str) -> None:
         for attr in attrs:
@@ -145,6 +153,23 @@ class SheathDesign(_TomlMixin):
         "recoverable_strain": _Key("recoverable_strain_pct", "%"),
     }
 
+    # Physical ranges (issue 24): lengths of a sheath that fits a larynx and a scope's
+    # channel (the channel itself is models.sheath.feasibility's rule), constants of a
+    # real tube material; the smallest design in range still compiles in MuJoCo.
+    RANGES = {
+        "notch_width": (0.01e-3, 10e-3, "a cut into a tube of at most 10 mm"),
+        "notch_spacing": (0.05e-3, 10e-3, "the uncut length between notches of a sheath"),
+        "notch_height": (0.02e-3, 2e-3, "the axial length of one notch"),
+        "outer_diameter": (0.3e-3, 10e-3, "a tube of 0.3-10 mm"),
+        "inner_diameter": (0.1e-3, 10e-3, "a lumen of 0.1-10 mm"),
+        "end_cap_length": (0.0, 20e-3, "a tip cap shorter than the airway it works in"),
+        "youngs_modulus": (10e9, 1000e9, "a metal tube: Nitinol is 28-83 GPa"),
+        "density": (1000.0, 25000.0, "a solid tube material: Nitinol is 6450 kg/m^3"),
+        "recoverable_strain": (0.001, 0.2, "superelastic Nitinol recovers about 8 %"),
+    }
+    MAX_LENGTH = 60e-3  # [m] notched section and end cap: a larynx is 40-60 mm from the epiglottis down
+    MAX_FULL_BEND = 2.0 * math.pi  # [rad] past one full turn the closed tube would run through itself
+
     n_notches: int = 10
     notch_width: float = 0.94e-3
     notch_spacing: float = 1.31e-3
@@ -165,10 +190,11 @@ class SheathDesign(_TomlMixin):
             )
         self._positive("notch_width", "notch_spacing", "notch_height", "outer_diameter",
                        "inner_diameter", "youngs_modulus", "density")
-        if not self.end_cap_length >= 0.0:
-            raise _fail(self.SECTION, self.KEYS["end_cap_length"], self.end_cap_length, "must be >= 0")
-        if not 0.0 < self.recoverable_strain <= 0.2:
-            raise _fail(self.SECTION, self.KEYS["recoverable_strain"], self.recoverable_strain, "must be in (0, 20] %")
+        length = self.n_notches * (self.notch_height + self.notch_spacing) + self.end_cap_length
+        if not length <= self.MAX_LENGTH:
+            raise ParameterError(f"[sheath] n_notches x (notch_height_mm + notch_spacing_mm) + end_cap_length_mm = "
+                                 f"{length / M_PER_MM:g} mm is not allowed: at most {self.MAX_LENGTH / M_PER_MM:g} mm "
+                                 "(the steered section must fit in a larynx)")
         if not self.inner_diameter < self.outer_diameter:
             raise _fail(self.SECTION, self.KEYS["inner_diameter"], self.inner_diameter,
                         f"must be < outer_diameter_mm = {self.outer_diameter / M_PER_MM:g}")
@@ -177,6 +203,11 @@ class SheathDesign(_TomlMixin):
                         f"the cut must leave material: must be < outer_diameter_mm = "
                         f"{self.outer_diameter / M_PER_MM:g}")
         phi_max = self.n_notches * self.notch_height / (self.outer_radius + self.section.neutral_axis)
+        if not phi_max <= self.MAX_FULL_BEND:
+            closing = self.n_notches * self.notch_height / M_PER_MM
+            raise ParameterError(f"[sheath] n_notches x notch_height_mm = {closing:g}"
+                                 f" mm is not allowed: the full bend would be {math.degrees(phi_max):.0f} deg, at most "
+                                 "360 deg can be built (past one turn the tube runs through itself)")
         if not 0.0 <= self.precurvature < phi_max:
             raise _fail(self.SECTION, self.KEYS["precurvature"], self.precurvature,
                         f"must be in [0, {math.degrees(phi_max):.2f}) deg (0 up to the full bend)")
@@ -219,6 +250,12 @@ class FiberDesign(_TomlMixin):
         "beam_divergence": _Key("beam_divergence_deg", "deg"),
     }
     OPTIONAL = ("beam_divergence",)
+    RANGES = {
+        "core_diameter": (0.005e-3, 2e-3, "a laser fiber's core"),
+        "cladding_diameter": (0.01e-3, 2e-3, "a laser fiber in a sheath through a 2 mm channel"),
+        "numerical_aperture": (0.01, 1.0, "a fiber's NA"),
+        "min_bend_radius": (0.1e-3, 1.0, "a fiber's bend limit"),
+    }
 
     core_diameter: float = 0.200e-3
     cladding_diameter: float = 0.225e-3
@@ -263,6 +300,8 @@ class TraditionalFiberDesign(_TomlMixin):
         "diameter": _Key("diameter_mm", "mm"),
         "beam_divergence": _Key("beam_divergence_deg", "deg"),
     }
+
+    RANGES = {"diameter": (0.05e-3, 10e-3, "a bare fiber; the channel is models.sheath.feasibility's rule")}
 
     diameter: float = 0.6e-3
     beam_divergence: float = math.radians(40.0)

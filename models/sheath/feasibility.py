@@ -143,12 +143,28 @@ def full_bend_reason(bend: float, required: float) -> str | None:
             f"required (the paper's 90 deg: to aim at the underside of the vocal folds)")
 
 
-def channel_reason(outer_diameter: float, channel_diameter: float) -> str | None:
-    """The line for a sheath of `outer_diameter` [m] that does not pass the channel [m], else None."""
+def channel_reason(outer_diameter: float, channel_diameter: float, what: str = "the sheath's outer diameter",
+                   key: str = "outer_diameter_mm") -> str | None:
+    """The line for an instrument of `outer_diameter` [m] (`what`, set by design `key`)
+    that does not pass the channel [m], else None."""
     if outer_diameter < channel_diameter:
         return None
-    return (f"the sheath's outer diameter is {m_to_mm(outer_diameter):.2f} mm: it does not pass the "
-            f"{m_to_mm(channel_diameter):.2f} mm working channel (outer_diameter_mm must be smaller)")
+    return (f"{what} is {m_to_mm(outer_diameter):.2f} mm: it does not pass the "
+            f"{m_to_mm(channel_diameter):.2f} mm working channel ({key} must be smaller)")
+
+
+def check_fits_channel(design: Design, source: str, channel_diameter: float = CHANNEL_DIAMETER) -> None:
+    """ParameterError (one line naming `source`) unless both instruments of `design`, the
+    sheath and the traditional bare fiber, pass the working channel: a design that cannot
+    enter the scope cannot be built, so it is refused where it is read (models.sheath
+    .design_file) and where a scene is described (sim.scene.builder), not only ranked
+    infeasible as a study's design point is."""
+    reasons = (channel_reason(design.sheath.outer_diameter, channel_diameter),
+               channel_reason(design.traditional.diameter, channel_diameter, "the traditional fiber's diameter",
+                              "[traditional_fiber] diameter_mm"))
+    for reason in reasons:
+        if reason is not None:
+            raise ParameterError(f"{source}: {reason}")
 
 
 def _check_positive(name: str, value: float, shown: str) -> None:

@@ -104,9 +104,17 @@ def _add_spine(classes, body, name: str, z0: float, z1: float, design: Design) -
                   size=[hx, hy, (z1 - z0) / 2.0], pos=[cx, 0.0, (z0 + z1) / 2.0], rgba=NITINOL_RGBA)
 
 
+# Smallest principal inertia of a collision piece [kg m^2]: MuJoCo refuses links under
+# mjMINVAL (1e-15). The sheath is quasi-static, so a lighter piece (a thin tube of a light
+# material) gets the mass that reaches this floor; the paper's pieces have 4e-13 and more.
+MIN_PIECE_INERTIA = 1e-13
+
+
 def _add_segment_collision(classes, body, name: str, z0: float, z1: float, design: Design, mass: float) -> None:
+    radius = design.sheath.outer_radius
+    mass = max(mass, 2.0 * MIN_PIECE_INERTIA / radius**2)  # axial inertia m r^2 / 2 of the cylinder
     body.add_geom(name=name, default=classes.collision, type=mujoco.mjtGeom.mjGEOM_CYLINDER,
-                  size=[design.sheath.outer_radius, (z1 - z0) / 2.0, 0.0],
+                  size=[radius, (z1 - z0) / 2.0, 0.0],
                   pos=[0.0, 0.0, (z0 + z1) / 2.0], mass=mass)
 
 

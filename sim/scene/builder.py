@@ -23,6 +23,7 @@ from larynx_sim.models.endoscope.instrument_choice import parse_instrument
 from larynx_sim.models.errors import StartCollision
 from larynx_sim.models.scene import build_scene
 from larynx_sim.models.sheath.design import Design
+from larynx_sim.models.sheath.feasibility import check_fits_channel
 from larynx_sim.sim.scene.configuration import HULL_TOLERANCE, ConfigurationBox, SceneConfigurator, format_q
 
 WALL_THICKNESS = 1.0e-3  # [m] built behind open airway surfaces for collisions
@@ -49,6 +50,7 @@ class SceneDescription:
     def __post_init__(self) -> None:
         # The canonical instrument name ("angled:30" for "Angled:30.0"); a bad one is refused here.
         object.__setattr__(self, "instrument", parse_instrument(self.instrument).name)
+        check_fits_channel(self.design, "design")  # as the design-file reader does (library callers too)
 
 
 @dataclass

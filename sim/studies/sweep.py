@@ -66,6 +66,7 @@ from larynx_sim.models.files.atomic_files import (
     mark_output_folder,
     staged_folder,
 )
+from larynx_sim.models.files.input_files import RESULT_LIMIT, read_text
 from larynx_sim.sim.coverage.batch import process_pool, stop_pool, warm_hull_cache
 from larynx_sim.sim.coverage.outputs import write_review_page
 from larynx_sim.sim.coverage.run import CoverageJob, CoverageParams, run_coverage

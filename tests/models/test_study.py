@@ -116,7 +116,8 @@ def test_apply_design_keys_uses_the_design_files_units():
     assert design.sheath.notch_height == pytest.approx(0.2e-3) and design.sheath.precurvature == pytest.approx(
         0.0872664626, rel=1e-9)
     assert "fiber.beam_divergence_deg" in design_keys() and design_keys()["sheath.n_notches"] is True
-    with pytest.raises(ParameterError, match=r"^here: sheath.notch_height_mm = -0.1 is not allowed: must be > 0$"):
+    with pytest.raises(ParameterError,
+                       match=r"^here: sheath.notch_height_mm = -0.1 is not allowed: must be in \[0.02, 2\] mm"):
         apply_design_keys(Design(), {"sheath.notch_height_mm": -0.1}, "here")
 
 

@@ -63,8 +63,8 @@ def test_the_recoverable_strain_is_a_percentage_that_round_trips():
 
 @pytest.mark.parametrize("value, match", [
     ("nan", r"^sheath.recoverable_strain_pct = nan is not allowed: must be finite$"),
-    ("0", r"^sheath.recoverable_strain_pct = 0 is not allowed: must be in \(0, 20\] %$"),
-    ("50", r"^sheath.recoverable_strain_pct = 50 is not allowed: must be in \(0, 20\] %$"),
+    ("0", r"^sheath.recoverable_strain_pct = 0 is not allowed: must be in \[0.1, 20\] % \(superelastic"),
+    ("50", r"^sheath.recoverable_strain_pct = 50 is not allowed: must be in \[0.1, 20\] % \(superelastic"),
 ])
 def test_a_recoverable_strain_outside_0_to_20_pct_is_refused_in_one_line(value, match):
     with pytest.raises(ParameterError, match=match):
@@ -89,8 +89,8 @@ def test_no_file_gives_the_paper_design():
 
 @pytest.mark.parametrize("table, match", [
     ("[sheath]\nnotch_height_mm = nan", r"sheath.notch_height_mm = nan .*finite"),
-    ("[sheath]\nnotch_height_mm = -0.1", r"sheath.notch_height_mm = -0.1 .*> 0"),
-    ("[sheath]\nnotch_spacing_mm = 0", r"sheath.notch_spacing_mm = 0 .*> 0"),
+    ("[sheath]\nnotch_height_mm = -0.1", r"sheath.notch_height_mm = -0.1 .*\[0.02, 2\] mm"),
+    ("[sheath]\nnotch_spacing_mm = 0", r"sheath.notch_spacing_mm = 0 .*\[0.05, 10\] mm"),
     ("[sheath]\nnotch_width_mm = 1.1", r"notch_width_mm = 1.1 .*leave material.*1.1"),
     ("[sheath]\ninner_diameter_mm = 1.2", r"inner_diameter_mm = 1.2 .*< outer_diameter_mm = 1.1"),
     ("[sheath]\nn_notches = 0", r"n_notches = 0 .*between 1 and 100"),
@@ -100,7 +100,7 @@ def test_no_file_gives_the_paper_design():
     ("[sheath]\nprecurvature_deg = 120", r"precurvature_deg = 120 .*\[0, 107.16\) deg"),
     ("[sheath]\nnotch_hieght_mm = 0.2", r"unknown key 'notch_hieght_mm'"),
     ("[sheet]\nn_notches = 3", r"unknown table \[sheet\]"),
-    ("[fiber]\nnumerical_aperture = 1.5", r"numerical_aperture = 1.5 .*\(0, 1\]"),
+    ("[fiber]\nnumerical_aperture = 1.5", r"numerical_aperture = 1.5 .*\[0.01, 1\]"),
     ("[fiber]\ncladding_diameter_mm = 0.95", r"cladding_diameter_mm = 0.95 .*fit in the sheath"),
     ("[fiber]\ncore_diameter_mm = 0.3", r"core_diameter_mm = 0.3 .*<= cladding_diameter_mm = 0.225"),
 ])

@@ -14,12 +14,12 @@ def test_the_papers_designs_raise_no_warning():
 
 def test_a_bend_past_180_deg_and_a_radius_under_the_fibers_are_warned(tmp_path):
     path = tmp_path / "d.toml"
-    path.write_text("[sheath]\nn_notches = 40\nnotch_height_mm = 0.5\n")
+    path.write_text("[sheath]\nn_notches = 20\nnotch_height_mm = 0.25\nnotch_spacing_mm = 0.5\n")
     with pytest.warns(DesignWarning) as record:
         load_design(path)
     text = [str(w.message) for w in record]
-    assert any("full bend is 1128 deg" in t for t in text)
-    assert any("minimum bend radius is 3.15 mm" in t and "6.00 mm" in t for t in text)
+    assert any("full bend is 282 deg" in t for t in text)
+    assert any("minimum bend radius is 2.48 mm" in t and "6.00 mm" in t for t in text)
     assert all(t.startswith(str(path)) for t in text)
 
 

@@ -22,8 +22,10 @@ from scipy.spatial.transform import Rotation
 from larynx_sim.models.errors import InputFileError, ParameterError
 from larynx_sim.models.files.csv_table import read_csv_table
 from larynx_sim.models.files.input_files import read_text
+from larynx_sim.models.run_limits import FRAME_LIMIT_MM, SHIFT_LIMIT_MM
 
 MIN_PAIRS = 4
+MAX_PAIRS = 10_000
 POINT_COLUMNS = ("x_mm", "y_mm", "z_mm")
 # Points whose second principal spread is below this fraction of the first lie on a line.
 _COLLINEAR = 1e-3
@@ -54,6 +56,9 @@ def _points(name: str, points) -> np.ndarray:
         raise ParameterError(f"{name} fiducials have shape {p.shape}: must be (n, 3)")
     if not np.all(np.isfinite(p)):
         raise ParameterError(f"{name} fiducials hold a NaN or infinite coordinate")
+    if np.abs(p).max(initial=0.0) > FRAME_LIMIT_MM * 1e-3:
+        raise ParameterError(f"{name} fiducials reach {np.abs(p).max() * 1e3:.3g} mm: must be within "
+                             f"+-{FRAME_LIMIT_MM:g} mm")
     return p
 
 
@@ -88,7 +93,9 @@ def register_points(phantom, mesh) -> Registration:
 def read_fiducials_csv(path: str | Path, what: str) -> np.ndarray:
     """(n, 3) fiducials [m] from a CSV with columns x_mm,y_mm,z_mm."""
     table = read_csv_table(path, POINT_COLUMNS, what=f"{what} fiducials file")
-    return np.stack([table.numbers(c) for c in POINT_COLUMNS], axis=1) * 1e-3
+    if len(table.rows) > MAX_PAIRS:
+        raise ParameterError(f"{table.source}: {len(table.rows)} fiducials are not allowed: at most {MAX_PAIRS}")
+    return np.stack([table.numbers(c, FRAME_LIMIT_MM, "mm") for c in POINT_COLUMNS], axis=1) * 1e-3
 
 
 def rigid_matrix(values, source: str = "matrix") -> np.ndarray:
@@ -106,6 +113,10 @@ def rigid_matrix(values, source: str = "matrix") -> np.ndarray:
             or not np.allclose(rot.T @ rot, np.eye(3), atol=_ROTATION_TOLERANCE) or np.linalg.det(rot) <= 0.0):
         raise ParameterError(f"{source}: \"matrix\" is not a rigid transform (its 3x3 part must be a rotation, "
                              "its last row 0 0 0 1)")
+    shift = float(np.linalg.norm(matrix[:3, 3]))
+    if shift > SHIFT_LIMIT_MM:
+        raise ParameterError(f"{source}: \"matrix\" shifts by {shift:.3g} mm: at most {SHIFT_LIMIT_MM:g} mm is "
+                             f"allowed (fiducials lie within +-{FRAME_LIMIT_MM:g} mm)")
     matrix[:3, 3] *= 1e-3
     return matrix
 

@@ -5,10 +5,28 @@ does.
 LIMITS: the most configurations per run, rays per configuration and seeds per
 anatomy and fiber. CONFIG_RAYS: the most configurations x rays in one run.
 SEED_END: seeds are integers in [0, SEED_END). STUDY_RUNS: the most runs (designs x
-anatomies x fibers x seeds) in one study.
+anatomies x fibers x seeds) in one study. FRAME_LIMIT_MM: the largest coordinate of a
+point in any input frame (a tracker's, a phantom's, a mesh's) [mm]; SHIFT_LIMIT_MM: the
+largest translation of a registration [mm] (two frames of points within the frame
+limit are never farther apart).
 """
 
 LIMITS = {"configs": 1_000_000, "rays": 100_000, "seeds": 1_000}
 CONFIG_RAYS = 2_000_000_000
 SEED_END = 2**32
 STUDY_RUNS = 10_000
+FRAME_LIMIT_MM = 10_000.0  # 10 m: a bench, a tracker's or a scanner's frame
+SHIFT_LIMIT_MM = 100_000.0
+
+MAX_WORKERS = 256  # local worker processes of a coverage batch, a sweep or an optimisation
+
+
+def check_workers(workers, name: str = "--workers") -> int:
+    """`workers` if it is an integer in [1, MAX_WORKERS], else ParameterError naming it: the
+    CLI's flags and the library's entry points (CoverageBatch.run, run_sweep, optimize)
+    check the same bound."""
+    from larynx_sim.models.errors import ParameterError
+
+    if isinstance(workers, bool) or not isinstance(workers, int) or not 1 <= workers <= MAX_WORKERS:
+        raise ParameterError(f"{name} {workers!r} is not allowed: must be an integer in [1, {MAX_WORKERS}]")
+    return workers

@@ -1,6 +1,8 @@
 """Convex collision hulls of a tissue wall by CoACD, cached on disk.
 
-CoACD gets the wall in millimetres; hulls come back in metres. The cache key is a
+CoACD gets the wall in millimetres; hulls come back in metres. It runs in a child
+process (`_in_child`) that Ctrl-C kills at once; the cache entry is written only after
+it answers. The cache key is a
 SHA-256 over the wall's digest, the parameters and CoACD's version; one .npz per key
 in ``cache_dir()/coacd/``, written atomically with a checksum of its contents and the
 key it came from (models.files.checked_npz), and only after the hulls compile in MuJoCo. An
@@ -20,16 +22,22 @@ import hashlib
 import importlib.metadata
 import json
 import math
+import multiprocessing
+import os
+import signal
+import threading
+import time
 
 import numpy as np
 
 from larynx_sim.models.anatomy.surfaces import TriangleMesh
 from larynx_sim.models.anatomy.tissue_wall import boundary_edges
-from larynx_sim.models.errors import ParameterError
+from larynx_sim.models.errors import InternalError, ParameterError
 from larynx_sim.models.files.cache import cache_dir
 from larynx_sim.models.files.checked_npz import load_checked_npz, save_checked_npz
 
 CACHE_FORMAT = 2  # bump when the stored layout or the hull post-processing changes
+CHILD_POLL_S = 0.1  # how often the parent looks for CoACD's answer, and the child for its parent [s]
 _MIN_HULL_VOLUME = 1.0e-15  # hulls smaller than this are dropped [m^3] (1e-6 mm^3)
 
 
@@ -140,13 +148,66 @@ def convex_hull_mesh(points: np.ndarray) -> TriangleMesh | None:
     return TriangleMesh(vertices=vertices, faces=faces)
 
 
-def _run_coacd(wall: TriangleMesh, params: DecompositionParams) -> list[TriangleMesh]:
+def coacd_parts(vertices_mm: np.ndarray, faces: np.ndarray, params: dict) -> list[np.ndarray]:
+    """The vertices [mm] of each part CoACD cuts the mesh into (in this process)."""
     import coacd
 
     coacd.set_log_level("error")
-    mesh = coacd.Mesh(np.asarray(wall.vertices) * 1e3, np.asarray(wall.faces, dtype=np.int32))
-    parts = coacd.run_coacd(mesh, **asdict(params))
-    hulls = [convex_hull_mesh(np.asarray(v, dtype=np.float64) * 1e-3) for v, _ in parts]
+    parts = coacd.run_coacd(coacd.Mesh(vertices_mm, faces), **params)
+    return [np.asarray(v, dtype=np.float64) for v, _ in parts]
+
+
+def _coacd_child(connection, vertices_mm, faces, params: dict, parent: int) -> None:
+    """The child process of `_run_coacd`: Ctrl-C is the parent's, which kills it; it ends
+    with the parent, also after a SIGKILL that no handler sees."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(CHILD_POLL_S)
+        os._exit(1)
+
+    threading.Thread(target=watch, daemon=True).start()
+    try:
+        connection.send(("parts", coacd_parts(vertices_mm, faces, params)))
+    except Exception as exc:  # noqa: BLE001 - CoACD's failure goes to the parent as one line
+        connection.send(("failed", f"{type(exc).__name__}: {' '.join(str(exc).split())[:300]}"))
+
+
+def _in_child(vertices_mm: np.ndarray, faces: np.ndarray, params: dict) -> list[np.ndarray]:
+    """`coacd_parts` in a spawned child process, so that Ctrl-C ends it within
+    CHILD_POLL_S (CoACD's C++ loop never sees the signal: 52 s to end in this process)
+    and nothing half-done is kept: the cache entry is written here, after it returns."""
+    context = multiprocessing.get_context("spawn")
+    receive, send = context.Pipe(duplex=False)
+    child = context.Process(target=_coacd_child, args=(send, vertices_mm, faces, params, os.getpid()),
+                            daemon=True, name="larynx-sim-coacd")
+    child.start()
+    send.close()
+    try:
+        while not receive.poll(CHILD_POLL_S):
+            if not child.is_alive() and not receive.poll(0):
+                raise InternalError(f"CoACD ended without a result (its process exited with code {child.exitcode})")
+        kind, value = receive.recv()
+    except BaseException:
+        child.kill()
+        raise
+    finally:
+        child.join(5.0)
+        receive.close()
+    if kind == "failed":
+        raise InternalError(f"CoACD failed on the tissue wall: {value}")
+    return value
+
+
+def _run_coacd(wall: TriangleMesh, params: DecompositionParams) -> list[TriangleMesh]:
+    vertices_mm = np.asarray(wall.vertices) * 1e3
+    faces = np.asarray(wall.faces, dtype=np.int32)
+    if multiprocessing.current_process().daemon:  # a daemonic worker (Dask's) may not have children
+        parts = coacd_parts(vertices_mm, faces, asdict(params))
+    else:
+        parts = _in_child(vertices_mm, faces, asdict(params))
+    hulls = [convex_hull_mesh(v * 1e-3) for v in parts]
     return [h for h in hulls if h is not None]
 
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import hashlib
 from pathlib import Path
+import shutil
 import sys
 import zipfile
 import zlib
@@ -43,14 +44,21 @@ def save_checked_npz(path: str | Path, source: str, **arrays: np.ndarray) -> Pat
 
 def _discard(path: Path, reason: str) -> None:
     print(f"larynx-sim: cache entry '{path}' {reason}: removed, computing it again", file=sys.stderr)
-    path.unlink(missing_ok=True)
+    if path.is_dir() and not path.is_symlink():
+        shutil.rmtree(path, ignore_errors=True)
+    else:
+        path.unlink(missing_ok=True)
 
 
 def load_checked_npz(path: str | Path, source: str) -> dict[str, np.ndarray] | None:
     """The arrays stored at `path` if it exists, reads whole and verifies against
-    `source`; else None (a bad file is removed with a one-line note on stderr)."""
+    `source`; else None (a bad entry is removed with a one-line note on stderr: a file
+    that fails, or anything in its place that is not a regular file, a folder too)."""
     path = Path(path)
+    if not (path.exists() or path.is_symlink()):
+        return None
     if not path.is_file():
+        _discard(path, "is not a file")
         return None
     try:
         with np.load(path, allow_pickle=False) as data:

@@ -36,8 +36,9 @@ class CsvTable:
         """`FILE: row R (line L)` for data row `index` (0-based)."""
         return f"{self.source}: row {index + 1} (line {self.lines[index]})"
 
-    def numbers(self, column: str) -> np.ndarray:
-        """A column as float64 (n,); every cell must be a finite number."""
+    def numbers(self, column: str, limit: float | None = None, unit: str = "") -> np.ndarray:
+        """A column as float64 (n,); every cell must be a finite number, of magnitude at
+        most `limit` where given (`unit` for the message)."""
         out = np.empty(len(self.rows))
         for i, row in enumerate(self.rows):
             text = row[column]
@@ -47,6 +48,9 @@ class CsvTable:
                 raise ParameterError(f"{self.where(i)}: {column} = {text!r} is not a number") from None
             if not math.isfinite(value):
                 raise ParameterError(f"{self.where(i)}: {column} = {text!r} is not allowed: must be finite")
+            if limit is not None and abs(value) > limit:
+                raise ParameterError(f"{self.where(i)}: {column} = {text} is not allowed: must be within "
+                                     f"+-{limit:g}{' ' + unit if unit else ''}")
             out[i] = value
         return out
 

@@ -32,6 +32,10 @@ from larynx_sim.models.sheath.design import Design
 from larynx_sim.models.sheath.kinematics import SheathKinematics
 
 SECTION = "calibration"
+# Bounds of a measured line: a bend per tendon displacement up to 17x the paper's sheath
+# (58 deg/mm) and a pre-curvature up to a half turn either way.
+MAX_SLOPE_DEG_PER_MM = 1000.0
+MAX_INTERCEPT_DEG = 180.0
 _REQUIRED = ("slope_deg_per_mm", "intercept_deg")
 _OPTIONAL = ("r2", "source")
 
@@ -46,12 +50,13 @@ class TendonCalibration:
     source: str | None = None
 
     def __post_init__(self) -> None:
-        if not (math.isfinite(self.slope) and self.slope > 0.0):
-            raise ParameterError(f"calibration slope_deg_per_mm = {math.degrees(self.slope) * 1e-3:g} is not "
-                                 "allowed: must be a finite number > 0")
-        if not math.isfinite(self.intercept):
-            raise ParameterError(f"calibration intercept_deg = {math.degrees(self.intercept)!r} is not allowed: "
-                                 "must be a finite number")
+        slope_deg_per_mm = math.degrees(self.slope) * 1e-3
+        if not (math.isfinite(self.slope) and 0.0 < slope_deg_per_mm <= MAX_SLOPE_DEG_PER_MM):
+            raise ParameterError(f"calibration slope_deg_per_mm = {slope_deg_per_mm:g} is not allowed: must be in "
+                                 f"(0, {MAX_SLOPE_DEG_PER_MM:g}] (the paper's sheath bends about 60 deg per mm)")
+        if not (math.isfinite(self.intercept) and abs(math.degrees(self.intercept)) <= MAX_INTERCEPT_DEG):
+            raise ParameterError(f"calibration intercept_deg = {math.degrees(self.intercept):g} is not allowed: "
+                                 f"must be in [-{MAX_INTERCEPT_DEG:g}, {MAX_INTERCEPT_DEG:g}]")
 
     def angle(self, displacement: float) -> float:
         """Measured bending angle [rad] at a tendon displacement [m] (the fitted line)."""

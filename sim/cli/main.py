@@ -8,7 +8,11 @@ turns every failure into one line on stderr:
 - larynx-sim's own failure (an InternalError: the physics diverged, a settle did not
   converge, offscreen rendering failed; or any unexpected exception): exit code 1, with
   what to send in a report; the traceback only with `--debug`;
-- Ctrl-C: "interrupted", exit code 130.
+- Ctrl-C: "interrupted", exit code 130;
+- a closed standard output (`>&-`), or one that cannot be written: one line, exit code 2
+  (closed at the start) or 1 (a write that failed), never a lost output with exit code 0.
+Warnings and log records of libraries (numpy, trimesh, GLFW, ...) reach stderr only with
+`--debug`: larynx-sim's own line says what they are about.
 
 Output flags are checked before anything is computed (models.files.atomic_files).
 """
@@ -100,6 +104,8 @@ def _run(args: argparse.Namespace) -> int:
     except BrokenPipeError:  # the reader (e.g. `| head`) left: stop quietly, as Unix tools do
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return EXIT_INTERNAL
+    except _OutputLost as exc:
+        return _lost_output_line(command, exc)
     except Exception as exc:
         if args.debug:
             traceback.print_exc()
@@ -115,16 +121,87 @@ def _run(args: argparse.Namespace) -> int:
 
 
 _default_showwarning = warnings.showwarning
+_debug = False  # --debug given: library warnings and log records are shown too
 
 
 def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
-    """Warnings of larynx-sim (a DesignWarning) as one line on stderr; others as Python shows them."""
+    """Warnings of larynx-sim (a DesignWarning) as one line on stderr; those of libraries
+    (numpy's overflow, trimesh's, GLFW's, ...) only with --debug: what they are about
+    reaches the user as larynx-sim's own line (the refusal or the failure), not beside it."""
     from larynx_sim.models.sheath.design_checks import DesignWarning
 
     if issubclass(category, DesignWarning):
         print(f"larynx-sim: warning: {_one_line(message)}", file=sys.stderr if file is None else file)
-    else:
+    elif _debug:
         _default_showwarning(message, category, filename, lineno, file, line)
+
+
+def _quiet_libraries(debug: bool) -> None:
+    """Library log records (trimesh's, dask's, ...) on stderr only with --debug."""
+    import logging
+
+    root = logging.getLogger()
+    if debug:
+        logging.basicConfig(level=logging.WARNING, format="%(name)s: %(levelname)s: %(message)s")
+    elif not root.handlers:
+        root.addHandler(logging.NullHandler())  # no last-resort printing of WARNING records
+
+
+def _stdout_closed() -> bool:
+    """Whether standard output was closed when we started (`larynx-sim ... >&-`)."""
+    if sys.stdout is None:
+        return True
+    try:
+        os.fstat(sys.stdout.fileno())
+    except (OSError, ValueError, AttributeError):
+        return True
+    return False
+
+
+class _OutputLost(Exception):
+    """Writing standard output failed (a full disk, a closed descriptor): not the input's fault."""
+
+
+class _GuardedStdout:
+    """sys.stdout whose failed writes raise _OutputLost (a gone reader stays a BrokenPipeError)."""
+
+    def __init__(self, stream):
+        self._stream = stream
+
+    def _guard(self, call, *args):
+        try:
+            return call(*args)
+        except BrokenPipeError:
+            raise
+        except OSError as exc:
+            raise _OutputLost(exc.strerror or str(exc)) from None
+
+    def write(self, text):
+        return self._guard(self._stream.write, text)
+
+    def flush(self):
+        return self._guard(self._stream.flush)
+
+    def __getattr__(self, name):
+        return getattr(self._stream, name)
+
+
+def _lost_output_line(command: str, exc: _OutputLost) -> int:
+    print(f"larynx-sim {command}: error: standard output cannot be written ({exc}): the output is lost",
+          file=sys.stderr)
+    return EXIT_INTERNAL
+
+
+def _flush_stdout(command: str) -> int:
+    """Flush stdout at the end, so a failed write is never exit code 0."""
+    try:
+        sys.stdout.flush()
+    except BrokenPipeError:
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_INTERNAL
+    except _OutputLost as exc:
+        return _lost_output_line(command, exc)
+    return 0
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -132,14 +209,26 @@ def main(argv: Sequence[str] | None = None) -> int:
     --help, --version and a command line it refuses)."""
     # Offscreen rendering needs the GL backend chosen before mujoco is first imported;
     # here, not at import, so that importing this module leaves the environment alone.
+    global _debug
     os.environ.setdefault("MUJOCO_GL", "egl")
     warnings.showwarning = _show_warning
+    if _stdout_closed():
+        print("larynx-sim: error: standard output is closed: nothing could be written (redirect it to a file or to "
+              "/dev/null instead)", file=sys.stderr)
+        return EXIT_BAD_INPUT
     try:
         args = build_parser().parse_args(argv)
     except KeyboardInterrupt:
         print("larynx-sim: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
-    return _run(args)
+    _debug = bool(args.debug)
+    _quiet_libraries(_debug)
+    stdout, sys.stdout = sys.stdout, _GuardedStdout(sys.stdout)
+    try:
+        code = _run(args)
+        return code or _flush_stdout(args.command)
+    finally:
+        sys.stdout = stdout
 
 
 if __name__ == "__main__":

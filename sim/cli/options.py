@@ -93,9 +93,6 @@ def format_configuration(q) -> str:
     return format_q(q)
 
 
-MAX_WORKERS = 256  # local worker processes of a sweep or an optimisation
-
-
 def add_executor_options(parser: argparse.ArgumentParser) -> None:
     """Add `--scheduler ADDRESS` and `--workers N` (sim.studies.sweep.open_executor); check them
     with `check_executor_options`."""
@@ -106,11 +103,12 @@ def add_executor_options(parser: argparse.ArgumentParser) -> None:
 
 
 def check_executor_options(args: argparse.Namespace) -> None:
-    """ParameterError for --workers outside [1, MAX_WORKERS] or given with --scheduler."""
+    """ParameterError for --workers outside [1, MAX_WORKERS] (models.run_limits) or given with --scheduler."""
     from larynx_sim.models.errors import ParameterError
+    from larynx_sim.models.run_limits import check_workers
 
-    if args.workers is not None and not 1 <= args.workers <= MAX_WORKERS:
-        raise ParameterError(f"--workers {args.workers} is not allowed: must be in [1, {MAX_WORKERS}]")
+    if args.workers is not None:
+        check_workers(args.workers)
     if args.workers is not None and args.scheduler is not None:
         raise ParameterError("--workers and --scheduler exclude each other: the cluster's workers run the jobs")
 

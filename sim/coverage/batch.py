@@ -19,6 +19,8 @@ import signal
 import threading
 import time
 
+from larynx_sim.models.errors import ParameterError
+from larynx_sim.models.run_limits import STUDY_RUNS, check_workers
 from larynx_sim.sim.coverage.run import CoverageJob, CoverageRun, run_coverage
 from larynx_sim.sim.scene.builder import load_scene_anatomy, tissue_hulls, tissue_volume
 
@@ -92,7 +94,11 @@ def process_pool(workers: int) -> ProcessPoolExecutor:
 def run_coverage_batch(jobs: Sequence[CoverageJob], executor: Executor | None = None, workers: int = 1,
                        on_done: Callable[[CoverageRun], None] | None = None) -> list[CoverageRun]:
     """Run `jobs`, results in job order. Without an executor: in this process for one
-    worker, else a process pool of `workers` (spawned, so no MuJoCo state is forked)."""
+    worker, else a process pool of `workers` (spawned, so no MuJoCo state is forked).
+    `workers` and the number of jobs are bounded as on the command line (models.run_limits)."""
+    check_workers(workers, "workers =")  # issue 24: the library checks what the CLI checks
+    if len(jobs) > STUDY_RUNS:
+        raise ParameterError(f"{len(jobs)} jobs are not allowed: at most {STUDY_RUNS} runs in one coverage batch")
     warm_hull_cache(jobs)
     if executor is None and workers <= 1:
         runs = []

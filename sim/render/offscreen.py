@@ -25,6 +25,7 @@ from __future__ import annotations
 import math
 import numbers
 import os
+import sys
 from typing import Self
 
 import mujoco
@@ -32,24 +33,79 @@ import numpy as np
 
 from larynx_sim.models.errors import InternalError, ParameterError, RenderError
 
-__all__ = ["MAX_SIDE", "Offscreen", "RenderError", "check_image_size", "fit_buffer"]
+__all__ = ["MAX_PIXELS", "MAX_SIDE", "Offscreen", "RenderError", "check_image_size", "fit_buffer", "gl_max_side"]
 
-# [px] The largest picture side: GL_MAX_RENDERBUFFER_SIZE of Mesa llvmpipe 22.3 (measured;
-# past it MuJoCo's offscreen framebuffer is incomplete). Memory grows with the area:
-# about 75 bytes per pixel on llvmpipe (1.2 GB at 4096 x 4096).
+# [px] The largest picture side the flags take: GL_MAX_RENDERBUFFER_SIZE of Mesa llvmpipe
+# 22.3 (measured; past it MuJoCo's offscreen framebuffer is incomplete). The GL context of
+# the machine may allow less: `gl_max_side` asks it. Memory grows with the area: about 75
+# bytes per pixel on llvmpipe (1.2 GB at 4096 x 4096, 20 GB at 16384 x 16384, which no GL
+# here allocates), so a picture has at most MAX_PIXELS.
 MAX_SIDE = 16384
+MAX_PIXELS = 4096 * 4096
+_ASK_GL_ABOVE = 2048  # every GL context of the last decade draws this; larger sides are asked
 _BACKGROUND = 1.0 - 1e-5  # depths beyond this fraction of the far plane are the cleared background
 _RETRYABLE = "framebuffer is not complete"  # MuJoCo's words for a buffer the GL cannot allocate
 _failure: RenderError | None = None  # the GL start failure of this process, raised again
 
 
-def check_image_size(width, height, names: tuple[str, str] = ("width", "height")) -> tuple[int, int]:
+def check_image_size(width, height, names: tuple[str, str] = ("width", "height"),
+                     ask_gl: bool = False) -> tuple[int, int]:
     """(width, height) [px] as ints; ParameterError naming the flag (`names`) unless each
-    is an integer 1 to MAX_SIDE."""
+    is an integer 1 to MAX_SIDE and their product at most MAX_PIXELS; with `ask_gl`, a
+    side over 2048 px is also checked against what this machine's GL context reports
+    (`gl_max_side`)."""
     for name, value in zip(names, (width, height)):
         if isinstance(value, bool) or not isinstance(value, numbers.Integral) or not 1 <= value <= MAX_SIDE:
             raise ParameterError(f"{name} {value!r} is not allowed: must be an integer 1 to {MAX_SIDE} [px]")
+    if width * height > MAX_PIXELS:
+        raise ParameterError(f"{names[0]} {width} x {names[1]} {height} = {width * height / 1e6:.1f} megapixels is "
+                             f"not allowed: at most {MAX_PIXELS / 1e6:.1f} (4096 x 4096; offscreen GL takes about 75 "
+                             "bytes a pixel)")
+    if ask_gl and max(width, height) > _ASK_GL_ABOVE:
+        side, where = gl_max_side()
+        for name, value in zip(names, (width, height)):
+            if side is not None and value > side:
+                raise ParameterError(f"{name} {value} is not allowed: the GL context here ({where}) draws at most "
+                                     f"{side} px a side (its GL_MAX_RENDERBUFFER_SIZE and viewport)")
     return int(width), int(height)
+
+
+_gl_side: tuple[int | None, str] | None = None
+
+
+def gl_max_side() -> tuple[int | None, str]:
+    """(largest picture side [px] of this machine's GL context, its backend and renderer),
+    asked once per process from a 16 x 16 context; (None, why) where no context starts."""
+    global _gl_side
+    if _gl_side is None:
+        _gl_side = None, f"GL backend {gl_backend()}"
+        missing = display_missing()
+        if missing is None and _failure is None and getattr(mujoco, "GLContext", None) is not None:
+            try:
+                context = mujoco.GLContext(16, 16)
+                try:
+                    context.make_current()
+                    from OpenGL import GL
+
+                    side = min(int(GL.glGetIntegerv(GL.GL_MAX_RENDERBUFFER_SIZE)),
+                               *(int(v) for v in GL.glGetIntegerv(GL.GL_MAX_VIEWPORT_DIMS)))
+                    renderer = GL.glGetString(GL.GL_RENDERER).decode("ascii", "replace")
+                    _gl_side = side, f"{gl_backend()}, {renderer}"
+                finally:
+                    context.free()
+            except Exception:  # noqa: BLE001 - no context: the renderer says why when it is made
+                pass
+    return _gl_side
+
+
+def display_missing() -> str | None:
+    """Why the glfw backend cannot open a context here (no display on Linux), else None."""
+    if gl_backend() != "glfw" or not sys.platform.startswith("linux"):
+        return None
+    if os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"):
+        return None
+    return ("MUJOCO_GL=glfw needs a display and there is none (DISPLAY and WAYLAND_DISPLAY are unset): set "
+            "MUJOCO_GL=egl or osmesa for offscreen rendering")
 
 
 def fit_buffer(spec: mujoco.MjSpec, width: int, height: int) -> None:
@@ -80,6 +136,10 @@ def _start(model: mujoco.MjModel, width: int, height: int, max_geom: int) -> muj
     global _failure
     if _failure is not None:
         raise RenderError(f"{_failure} (failed earlier in this process)")
+    missing = display_missing()
+    if missing is not None:  # GLFW would warn twice and MuJoCo fail, or abort the process later
+        _failure = RenderError(f"offscreen rendering is unavailable (GL backend glfw): {missing}")
+        raise _failure
     try:
         return mujoco.Renderer(model, height, width, max_geom=max_geom, font_scale=mujoco.mjtFontScale.mjFONTSCALE_100)
     except Exception as exc:  # any GL failure means: no picture on this machine
@@ -95,7 +155,7 @@ class Offscreen:
 
     def __init__(self, model: mujoco.MjModel, width: int, height: int, max_geom: int | None = None):
         self._renderer = None
-        self.width, self.height = check_image_size(width, height)
+        self.width, self.height = check_image_size(width, height, ask_gl=True)
         buffer = model.vis.global_.offwidth, model.vis.global_.offheight
         if self.width > buffer[0] or self.height > buffer[1]:
             raise ParameterError(f"picture {self.width} x {self.height} px is larger than the model's offscreen "

@@ -50,7 +50,8 @@ class SceneDescription:
     def __post_init__(self) -> None:
         # The canonical instrument name ("angled:30" for "Angled:30.0"); a bad one is refused here.
         object.__setattr__(self, "instrument", parse_instrument(self.instrument).name)
-        check_fits_channel(self.design, "design")  # as the design-file reader does (library callers too)
+        if self.design is not None:  # None: a job key's description without its design
+            check_fits_channel(self.design, "design")  # as the design-file reader does (library callers too)
 
 
 @dataclass

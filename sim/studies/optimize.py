@@ -32,6 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from larynx_sim.models.errors import ParameterError
+from larynx_sim.models.run_limits import SEED_END, check_workers
 from larynx_sim.models.sheath.design import Design, design_to_toml
 from larynx_sim.models.sheath.feasibility import assess
 from larynx_sim.models.study import apply_design_keys
@@ -130,6 +131,9 @@ def optimize(study, trials: int, seed: int = 0, scheduler: str | None = None, wo
 
     if isinstance(trials, bool) or not isinstance(trials, int) or not 1 <= trials <= MAX_TRIALS:
         raise ParameterError(f"--trials {trials!r} is not allowed: must be an integer in [1, {MAX_TRIALS}]")
+    check_workers(workers, "workers =")
+    if not 0 <= seed < SEED_END:
+        raise ParameterError(f"seed {seed!r} is not allowed: must be in [0, 2^32)")
     if not study.search:
         raise ParameterError(f"{study.source}: optimize needs a [search] table (design key = {{ low = ..., "
                              f"high = ... }})")

@@ -51,6 +51,7 @@ import math
 import os
 from pathlib import Path
 import re
+import shutil
 import time
 
 import numpy as np
@@ -60,17 +61,20 @@ from larynx_sim.analysis.coverage_report import MEASURES, run_record, summarize
 from larynx_sim.analysis.sweep_plots import write_plots
 from larynx_sim.models.endoscope.instrument_choice import parse_instrument
 from larynx_sim.models.errors import InternalError, LarynxSimError, ParameterError
-from larynx_sim.models.files.atomic_files import (
-    atomic_write_text,
-    check_output_folder,
-    mark_output_folder,
-    staged_folder,
-)
+from larynx_sim.models.files.atomic_files import atomic_write_text, check_output_folder, staged_folder
 from larynx_sim.models.files.input_files import RESULT_LIMIT, read_text
+from larynx_sim.models.run_limits import check_workers
 from larynx_sim.sim.coverage.batch import process_pool, stop_pool, warm_hull_cache
 from larynx_sim.sim.coverage.outputs import write_review_page
 from larynx_sim.sim.coverage.run import CoverageJob, CoverageParams, run_coverage
 from larynx_sim.sim.scene.builder import SceneDescription, load_scene_anatomy
+from larynx_sim.sim.studies.sweep_folder import (
+    claim_folder,
+    prepare_folder,
+    study_record,
+    sweep_lock,
+    write_study_record,
+)
 
 DEFAULT_WORKERS = 2
 CONNECT_TIMEOUT_S = 10.0  # to reach a Dask scheduler [s]
@@ -219,17 +223,6 @@ def read_entry(folder: Path, sweep_job: SweepJob) -> tuple[dict, str] | None:
     return entry["record"], text
 
 
-def _prepare_folder(out: Path) -> Path:
-    """DIR/jobs, after making DIR an output folder (the marker) where it is not one."""
-    jobs = out / JOBS
-    try:
-        jobs.mkdir(parents=True, exist_ok=True)
-        mark_output_folder(out)
-    except OSError as exc:
-        raise ParameterError(f"--out '{out}' cannot be written ({exc.strerror or exc})") from None
-    return jobs
-
-
 # --- executors -----------------------------------------------------------------------------------------------------
 
 def connect(address: str):
@@ -322,42 +315,48 @@ def _failed(failures: list, total: int, jobs: Path) -> Exception:
 
 def run_sweep(study, out: str | os.PathLike, scheduler: str | None = None, workers: int = DEFAULT_WORKERS,
               resume: bool = False, on_progress: Callable[[SweepProgress], None] | None = None,
-              report: bool = True) -> SweepResult:
+              report: bool = True, force: bool = False) -> SweepResult:
     """Run the study's feasible jobs not yet stored (all of them without `resume`),
     then write DIR whole (see the module doc; with `report`, report.html too) and
-    return the result."""
+    return the result. DIR belongs to one study and one sweep at a time
+    (sim.studies.sweep_folder): another study's folder is refused unless `force`."""
     started = time.perf_counter()
     out = check_output_folder(out)
-    if resume and not (out / JOBS).is_dir():
-        raise ParameterError(f"--resume: '{out}' holds no {JOBS}/ folder: it is not an earlier sweep output "
-                             "(leave out --resume to start one)")
+    check_workers(workers, "workers =")
     plan = plan_sweep(study)
-    with open_executor(scheduler, workers) as (executor, slots):
-        folder = _prepare_folder(out)
+    unique = list({sj.key: sj for sj in plan.jobs}.values())
+    with sweep_lock(out):
+        created = claim_folder(out, study, {sj.key for sj in unique}, resume, force)
         stored: dict[str, tuple[dict, str]] = {}
-        unique = list({sj.key: sj for sj in plan.jobs}.values())
         if resume:
-            stored = {sj.key: entry for sj in unique if (entry := read_entry(folder, sj)) is not None}
+            stored = {sj.key: entry for sj in unique if (entry := read_entry(out / JOBS, sj)) is not None}
         pending = [sj for sj in unique if sj.key not in stored]
         reused = len(stored)
+        try:
+            warm_hull_cache([sj.job for sj in pending])  # before DIR is touched: Ctrl-C here leaves it as it was
+            with open_executor(scheduler, workers) as (executor, slots):
+                folder = prepare_folder(out, study, force)
 
-        def report(running: int, failed: int) -> None:
-            if on_progress:
-                on_progress(SweepProgress(len(unique), len(stored), reused, running, failed))
+                def report_progress(running: int, failed: int) -> None:
+                    if on_progress:
+                        on_progress(SweepProgress(len(unique), len(stored), reused, running, failed))
 
-        def finish(sweep_job: SweepJob, result: tuple[dict, dict]) -> None:
-            record, entry_map = result
-            text = entry_text(sweep_job, record, entry_map)
-            atomic_write_text(folder / f"{sweep_job.key}.json", text)
-            stored[sweep_job.key] = (record, text)
+                def finish(sweep_job: SweepJob, result: tuple[dict, dict]) -> None:
+                    record, entry_map = result
+                    text = entry_text(sweep_job, record, entry_map)
+                    atomic_write_text(folder / f"{sweep_job.key}.json", text)
+                    stored[sweep_job.key] = (record, text)
 
-        warm_hull_cache([sj.job for sj in pending])
-        failures = (_compute_here(pending, finish, report) if executor is None
-                    else _compute_on(executor, slots, pending, finish, report))
-        report(0, len(failures))
-    if failures:
-        raise _failed(failures, len(unique), folder)
-    document, report_failure = write_sweep_folder(out, plan, stored, time.perf_counter() - started, report)
+                failures = (_compute_here(pending, finish, report_progress) if executor is None
+                            else _compute_on(executor, slots, pending, finish, report_progress))
+                report_progress(0, len(failures))
+        except BaseException:
+            if created and not stored:  # a new folder and nothing finished: leave nothing behind
+                shutil.rmtree(out, ignore_errors=True)
+            raise
+        if failures:
+            raise _failed(failures, len(unique), folder)
+        document, report_failure = write_sweep_folder(out, plan, stored, time.perf_counter() - started, report)
     return SweepResult(document, out, len(pending), reused, report_failure)
 
 
@@ -370,6 +369,7 @@ def write_sweep_folder(out: Path, plan: SweepPlan, stored: dict, elapsed_s: floa
     records = {key: record for key, (record, _) in stored.items()}
     document = sweep_document(plan, records, elapsed_s)
     with staged_folder(out) as staging:
+        write_study_record(staging, study_record(plan.study))
         (staging / JOBS).mkdir()
         for key, (_, text) in sorted(stored.items()):
             atomic_write_text(staging / JOBS / f"{key}.json", text)

@@ -33,7 +33,7 @@ def _coverage_jobs(args: argparse.Namespace):
     import dataclasses
     import math
 
-    from larynx_sim.models.run_limits import STUDY_RUNS
+    from larynx_sim.models.run_limits import STUDY_RUNS, check_workers
     from larynx_sim.models.sheath.design import LAB_DESIGN
     from larynx_sim.models.sheath.design_file import load_design
     from larynx_sim.sim.coverage.run import LIMITS, CoverageJob, CoverageParams
@@ -47,8 +47,8 @@ def _coverage_jobs(args: argparse.Namespace):
         raise LarynxSimError(f"--seeds {args.seeds} is not allowed: must be in [1, {LIMITS['seeds']}]")
     if args.seed + args.seeds > 2**32:
         raise LarynxSimError(f"--seed {args.seed} with --seeds {args.seeds} is not allowed: seeds must stay < 2^32")
-    if args.workers is not None and not 1 <= args.workers <= 256:
-        raise LarynxSimError(f"--workers {args.workers} is not allowed: must be in [1, 256]")
+    if args.workers is not None:
+        check_workers(args.workers)
     # The paper protocol models the prototype as the lab did (models.sheath.design.LAB_DESIGN).
     design = load_design(args.design, base=LAB_DESIGN if params.protocol == "paper" else None)
     calibration = None

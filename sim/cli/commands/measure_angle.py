@@ -4,16 +4,36 @@ from __future__ import annotations
 
 import argparse
 import math
-from pathlib import Path
+import warnings
+
+import numpy as np
 
 from larynx_sim.models.errors import InputFileError, ParameterError
+from larynx_sim.models.files.input_files import IMAGE_LIMIT, PIXEL_LIMIT, check_input_file, read_bytes
 from larynx_sim.sim.cli.options import print_json
 
 
 def _read_image(path: str):
-    import cv2
+    """(h, w, 3) uint8 RGB of the photo at `path`: at most IMAGE_LIMIT bytes, and its size,
+    read from the header before anything is decoded, at most PIXEL_LIMIT pixels (a
+    decompression bomb is refused unopened)."""
+    import io
 
-    image = cv2.imread(path, cv2.IMREAD_COLOR)
+    import cv2
+    from PIL import Image, UnidentifiedImageError
+
+    data = read_bytes(path, "image", IMAGE_LIMIT)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # PIL's DecompressionBombWarning: the limit below says it
+            with Image.open(io.BytesIO(data)) as header:  # reads the header only
+                width, height = header.size
+    except (UnidentifiedImageError, OSError, ValueError, Image.DecompressionBombError):
+        raise InputFileError(f"image {path!r} cannot be read as an image (PNG, JPEG, TIFF, BMP, ...)") from None
+    if width * height > PIXEL_LIMIT:
+        raise ParameterError(f"image {path!r} is {width} x {height} px = {width * height / 1e6:.3g} megapixels: at "
+                             f"most {PIXEL_LIMIT / 1e6:g} megapixels are allowed")
+    image = cv2.imdecode(np.frombuffer(data, dtype=np.uint8), cv2.IMREAD_COLOR)
     if image is None:
         raise InputFileError(f"image {path!r} cannot be read as an image")
     return image[:, :, ::-1]  # BGR -> RGB
@@ -27,9 +47,8 @@ def cmd_measure_angle(args: argparse.Namespace) -> int:
         raise ParameterError(f"--mm-per-px {args.mm_per_px:g} is not allowed: must be > 0")
     if args.fit_length_mm is not None and args.mm_per_px is None:
         raise ParameterError("--fit-length-mm needs --mm-per-px (the photos' scale)")
-    for path in args.images:  # a missing file fails before any work
-        if not Path(path).is_file():
-            raise InputFileError(f"image {path!r} does not exist")
+    for path in args.images:  # a missing file, a folder or one too large fails before any work
+        check_input_file(path, "image", IMAGE_LIMIT)
     measurements = []
     for path in args.images:
         try:

@@ -98,7 +98,12 @@ def cmd_render(args: argparse.Namespace) -> int:
     from larynx_sim.models.sheath.calibration import load_calibration
     from larynx_sim.models.sheath.design_file import load_design
 
+    from larynx_sim.sim.render.offscreen import display_missing
+
     _check_flags(args)
+    missing = display_missing()
+    if missing is not None:  # the user's MUJOCO_GL: said before any work, in one line
+        raise ParameterError(missing)
     design = load_design(args.design)
     calibration = load_calibration(args.calibration) if args.calibration else None
     if args.sheath_only:
@@ -111,7 +116,7 @@ def _size(args: argparse.Namespace, default: tuple[int, int]) -> tuple[int, int]
     from larynx_sim.sim.render.offscreen import check_image_size
 
     return check_image_size(default[0] if args.width is None else args.width,
-                            default[1] if args.height is None else args.height, ("--width", "--height"))
+                            default[1] if args.height is None else args.height, ("--width", "--height"), ask_gl=True)
 
 
 def _render_sheath(args: argparse.Namespace, design, calibration) -> int:

@@ -85,7 +85,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     bar = ProgressBar(args.quiet)
     try:
         result = run_sweep(study, args.out, scheduler=args.scheduler, workers=args.workers or DEFAULT_WORKERS,
-                           resume=args.resume, on_progress=bar, report=not args.no_report)
+                           resume=args.resume, on_progress=bar, report=not args.no_report,
+                           force=args.force)
     finally:
         bar.close()
     if result.report_failure:
@@ -110,14 +111,19 @@ def register(subparsers) -> None:
         description="Run a design study: every design point of STUDY.toml on every anatomy, fiber and seed, "
                     "after a mechanical feasibility check (infeasible designs are listed with their reasons, not "
                     "simulated). Each finished job is kept in DIR/jobs/ at once, so an interrupted sweep continues "
-                    "with --resume; at the end DIR is replaced whole by sweep.json, sweep.csv, the plots "
+                    "with --resume; DIR belongs to one study (its hash in DIR/study.json) and one sweep at a time (a "
+                    "lock); at the end DIR is replaced whole by sweep.json, sweep.csv, the plots "
                     "(coverage against each swept parameter, the Pareto front of coverage against tendon force) "
                     "and the study's jobs.")
     p.add_argument("study", metavar="STUDY.toml", help="the study file (designs, anatomies, fibers, seeds)")
     add_output_folder_option(p)
     add_executor_options(p)
     p.add_argument("--resume", action="store_true",
-                   help="reuse the finished jobs in DIR/jobs/ of an earlier (or interrupted) sweep into DIR")
+                   help="reuse the finished jobs in DIR/jobs/ of an earlier (or interrupted) sweep of the same study "
+                        "into DIR")
+    p.add_argument("--force", action="store_true",
+                   help="replace DIR where it holds another study's sweep or another output (refused without it: "
+                        "a folder belongs to one study, whose finished jobs are never lost or mixed)")
     p.add_argument("--json", action="store_true", help="print sweep.json instead of the table")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--no-report", action="store_true",

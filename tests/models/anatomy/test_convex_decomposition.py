@@ -166,6 +166,7 @@ def test_hulls_mujoco_cannot_compile_are_refused_and_not_cached(wall, cache, mon
     import coacd
 
     flat = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [1e-9, 1e-9, 1e-12]], float)
+    monkeypatch.setattr(cd, "_in_child", cd.coacd_parts)  # the stand-in below runs in this process
     monkeypatch.setattr(coacd, "run_coacd", lambda mesh, **kw: [[flat, np.array([[0, 1, 2]])]])
     with pytest.raises(ParameterError, match="no collision hulls|cannot use"):
         decompose(wall, CHEAP)
@@ -195,6 +196,7 @@ def test_coacd_gets_millimetres_and_degenerate_parts_are_dropped(wall, cache, mo
         tri = np.array([[0, 1, 2], [0, 1, 3], [0, 2, 3], [1, 2, 3]])
         return [[tet_mm, tri], [flat_mm, tri], [tet_mm[:3], tri[:1]]]
 
+    monkeypatch.setattr(cd, "_in_child", cd.coacd_parts)  # the stand-in runs in this process
     monkeypatch.setattr(coacd, "run_coacd", fake_run)
     hs = decompose(wall, CHEAP)
     np.testing.assert_allclose(seen["vertices"], wall.vertices * 1e3)

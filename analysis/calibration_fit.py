@@ -31,6 +31,7 @@ from larynx_sim.models.sheath.kinematics import SheathKinematics
 COLUMNS = ("trial", "dl_mm", "phi_deg")
 _DIGITS = 6  # rounding of reported numbers: stable JSON, far below the bench's accuracy
 _SAME_DL_MM = 1e-6  # displacements closer than this [mm] count as one
+MAX_DISPLACEMENTS = 1_000  # distinct displacements of one table: 2,000 settles, about a second
 
 
 class SettlesSheath(Protocol):
@@ -80,7 +81,11 @@ def read_measurements(path: str | Path, design: Design) -> Measurements:
             raise ParameterError(f"{table.where(i)}: phi_deg = {table.rows[i]['phi_deg']} is not allowed: must be "
                                  f"in [0, 180) (an unsigned bending angle; the design closes at "
                                  f"{math.degrees(kinematics.phi_max):.1f} deg)")
-    if len(np.unique(np.round(dl_mm / _SAME_DL_MM))) < 2:
+    distinct = len(np.unique(np.round(dl_mm / _SAME_DL_MM)))
+    if distinct > MAX_DISPLACEMENTS:  # each is settled twice in MuJoCo for the report
+        raise ParameterError(f"{table.source}: {distinct} distinct displacements are not allowed: at most "
+                             f"{MAX_DISPLACEMENTS} (a bench test has about ten)")
+    if distinct < 2:
         raise ParameterError(f"{table.source}: all {len(dl_mm)} rows have dl_mm = {table.rows[0]['dl_mm']}: "
                              "a line needs at least 2 distinct displacements")
     return Measurements(trial=tuple(row["trial"] for row in table.rows), displacement=dl_mm * 1e-3,

@@ -113,7 +113,8 @@ def rigid_matrix(values, source: str = "matrix") -> np.ndarray:
             or not np.allclose(rot.T @ rot, np.eye(3), atol=_ROTATION_TOLERANCE) or np.linalg.det(rot) <= 0.0):
         raise ParameterError(f"{source}: \"matrix\" is not a rigid transform (its 3x3 part must be a rotation, "
                              "its last row 0 0 0 1)")
-    shift = float(np.linalg.norm(matrix[:3, 3]))
+    largest = float(np.abs(matrix[:3, 3]).max())
+    shift = largest * float(np.linalg.norm(matrix[:3, 3] / largest)) if largest > 0.0 else 0.0  # no overflow
     if shift > SHIFT_LIMIT_MM:
         raise ParameterError(f"{source}: \"matrix\" shifts by {shift:.3g} mm: at most {SHIFT_LIMIT_MM:g} mm is "
                              f"allowed (fiducials lie within +-{FRAME_LIMIT_MM:g} mm)")

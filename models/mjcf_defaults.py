@@ -1,6 +1,6 @@
 """Default classes and collision bits shared by every MjSpec builder (menagerie style).
 
-Instrument-tissue contacts (`set_instrument_contacts`, `instrument_contact_margin`): the
+Instrument-tissue contacts (`set_instrument_contacts`, and the scene's noslip): the
 sheath's links weigh milligrams and MuJoCo scales a contact's stiffness by the
 effective mass it sees, so the default contact (solref 20 ms, solimp 0.9-0.95) is a
 spring of about 100 N/m at the tip, and the tendon pushed the tip 2 mm into the hulls. The
@@ -11,14 +11,17 @@ tissue's through a higher geom priority (the endoscope-tissue contacts keep MuJo
 - solimp: MuJoCo's default (0.9, 0.95, 1 mm). Stiffer impedance (0.99-0.999 over
   0.2 mm) keeps no more out of the wall here, and a tip resting on the wall then crept
   along it for seconds (settle 3-6 s after a tendon step, against 0.07-0.27 s before).
-- margin 0.4 mm, physics only: the contact is in the solver before the geoms touch, so
-  a link arriving fast (the tip moves up to ~0.9 mm in one step when the tendon is at
-  its force limit) is stopped before it goes in, and a link resting on the wall never
-  loses its contact for a step (it would spring in by its elastic preload). It is
-  applied by sim.physics.controller to its physics copy of the model, not here: the kinematic
-  collision checks of the coverage protocols count every contact MuJoCo reports.
-- noslip (10 iterations), physics copy only: friction that holds, so a tip pressed on
-  the wall stops instead of sliding slowly to rest.
+- margin 0.4 mm: the contact is in the solver before the geoms touch, so a link
+  arriving fast (the tip moves up to ~0.9 mm in one step when the tendon is at its
+  force limit) is stopped before it goes in, and a link resting on the wall never loses
+  its contact for a step (it would spring in by its elastic preload). It is in the
+  scene itself, so the exported scene.xml is as wall-tight as the controller's physics
+  (issue 24). The kinematic collision checks of the protocols count only contacts at
+  dist <= 0, measured on a margin-free copy (sim.scene.configuration): with a margin
+  MuJoCo's convex collider returns depths up to 4 um off, which flipped a few decisions
+  of the 0.1 mm hull guard; so the protocols' areas are those of a scene without it.
+- noslip (10 iterations, models.scene's option): friction that holds, so a tip pressed
+  on the wall stops instead of sliding slowly to rest.
 Measured over 2,000 random targets x 20 steps (sim.bench.suite.physics_contact_sweep), with the
 sheath's in-scene tuning (models.sheath.sheath_spec): deepest overlap 0.000 mm on phantom-1,
 larynx2_c2, larynx5_c1 and larynx3_c1, 0.167 mm on TCGA-BA-4077; a 0.3 mm margin left
@@ -83,7 +86,7 @@ def add_default_classes(spec: mujoco.MjSpec) -> DefaultClasses:
 CONTACT_TIMECONST_STEPS = 2.0  # solref time constant in timesteps: MuJoCo's smallest safe value
 CONTACT_SOLIMP = (0.9, 0.95, 1e-3, 0.5, 2.0)  # dmin, dmax, width [m], midpoint, power: MuJoCo's default
 CONTACT_MARGIN = 0.4e-3  # [m]
-NOSLIP_ITERATIONS = 10  # of the physics copy's solver
+NOSLIP_ITERATIONS = 10  # of the scene's solver (models.scene)
 INSTRUMENT_CONTACT_PRIORITY = 1  # above the tissue's 0: the instrument's solref/solimp/friction apply
 
 
@@ -93,21 +96,12 @@ def contact_solref(timestep: float) -> list[float]:
 
 
 def set_instrument_contacts(collision: mujoco.MjsDefault, timestep: float) -> None:
-    """Give an instrument's `collision` class its contact parameters for `timestep` [s]."""
+    """Give an instrument's `collision` class its contact parameters for `timestep` [s],
+    its CONTACT_MARGIN included."""
     collision.geom.priority = INSTRUMENT_CONTACT_PRIORITY
     collision.geom.solref = contact_solref(timestep)
     collision.geom.solimp = list(CONTACT_SOLIMP)
-
-
-def instrument_contact_margin(model: mujoco.MjModel, prefix: str = "instrument/") -> mujoco.MjModel:
-    """`model`, changed in place: CONTACT_MARGIN [m] on every colliding geom whose name
-    starts with `prefix`, and NOSLIP_ITERATIONS (the physics copy of a scene, see the
-    module docstring)."""
-    model.opt.noslip_iterations = NOSLIP_ITERATIONS
-    for i in range(model.ngeom):
-        if model.geom_contype[i] and (mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, i) or "").startswith(prefix):
-            model.geom_margin[i] = CONTACT_MARGIN
-    return model
+    collision.geom.margin = CONTACT_MARGIN
 
 
 # Longest collision cylinder along an instrument [m]: the part inside the working

@@ -19,7 +19,7 @@ from larynx_sim.models.endoscope.endoscope_kinematics import base_pose
 from larynx_sim.models.endoscope.endoscope_spec import EndoscopeDesign, build_endoscope_spec
 from larynx_sim.models.endoscope.instrument_choice import instrument_body, parse_instrument
 from larynx_sim.models.endoscope.instrument_mount import InstrumentMount
-from larynx_sim.models.mjcf_defaults import new_spec
+from larynx_sim.models.mjcf_defaults import NOSLIP_ITERATIONS, new_spec
 from larynx_sim.models.sheath.actuation import ActuationUnit
 from larynx_sim.models.sheath.design import Design
 from larynx_sim.models.sheath.kinematics import SheathKinematics
@@ -74,6 +74,7 @@ def build_scene(anatomy: Anatomy, hulls: Sequence[TriangleMesh], instrument: str
     yet: `sim.scene.builder` adds `start` once the joint layout is known.
     """
     spec = new_spec(f"{anatomy.name}_{parse_instrument(instrument).slug}", TIMESTEP)
+    spec.option.noslip_iterations = NOSLIP_ITERATIONS  # friction that holds (models.mjcf_defaults)
     spec.visual.map.znear = 0.001
     spec.visual.global_.offwidth = 1280
     spec.visual.global_.offheight = 960

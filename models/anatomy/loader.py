@@ -107,7 +107,7 @@ def _check_pose(where: str, err: type, tissue: TriangleMesh, entry: np.ndarray,
 def _from_folder(folder: Path, units: str | None, entry_mm, toward_mm) -> Anatomy:
     toml_path = folder / TOML_NAME
     where = f"anatomy file '{toml_path}'"
-    if not toml_path.is_file():
+    if not toml_path.exists():
         raise InputFileError(f"anatomy folder '{folder}' has no {TOML_NAME}")
     if not (folder / TISSUE_NAME).is_file() and not (folder / SCORED_NAME).is_file():
         raise InputFileError(f"anatomy folder '{folder}' has neither {TISSUE_NAME} nor {SCORED_NAME}")

@@ -31,7 +31,7 @@ from scipy.spatial import cKDTree
 from larynx_sim.models.anatomy.mesh_io import read_raw_mesh
 from larynx_sim.models.anatomy.surfaces import Anatomy, TriangleMesh, closest_points_on_triangles
 from larynx_sim.models.errors import InputFileError, ParameterError
-from larynx_sim.models.files.input_files import read_text
+from larynx_sim.models.files.input_files import MESH_LIMIT, TEXT_LIMIT, check_input_file, read_text
 from larynx_sim.models.planning.reach_params import MAX_RADIUS, ON_SURFACE_TOLERANCE
 
 MATCH_TOLERANCE = 0.01e-3  # [m] a selected face's centroid vs the scored face's
@@ -168,8 +168,7 @@ def _faces_from_mesh(path: Path, mesh: TriangleMesh) -> np.ndarray:
 def target_from_file(mesh: TriangleMesh, path) -> ReachTarget:
     """The faces of `mesh` a selection file names (module docstring: CSV or mesh)."""
     path = Path(path)
-    if not path.is_file():
-        raise InputFileError(f"face selection '{path}' does not exist or is not a file")
+    check_input_file(path, "face selection", TEXT_LIMIT if path.suffix.lower() == ".csv" else MESH_LIMIT)
     if path.suffix.lower() not in SELECTION_SUFFIXES:
         raise ParameterError(f"--faces '{path}' is not allowed: must be one of {', '.join(SELECTION_SUFFIXES)}")
     if path.suffix.lower() == ".csv":

@@ -367,6 +367,23 @@ class Design:
             return self.angled.beam_divergence
         return self.traditional.beam_divergence
 
+    def check_beam_cone(self, instrument: str, cone: float, name: str = "--divergence-deg") -> float:
+        """`cone` [rad], a beam cone given for `instrument` in place of its own (a flag),
+        if that fiber can emit it; else ParameterError naming `name`: the sheath's fiber
+        diverges at most 2 asin(NA), as its design file's beam_divergence_deg may (the
+        clinical bare fibers, whose NA is not modelled, below 180 deg)."""
+        limit = math.pi
+        why = "a cone below 180 deg"
+        if parse_instrument(instrument).body == "steerable":
+            limit = 2.0 * math.asin(self.fiber.numerical_aperture) * (1.0 + 1e-9)
+            why = (f"the sheath's fiber of NA {self.fiber.numerical_aperture:g} diverges at most 2 asin(NA) = "
+                   f"{math.degrees(limit):.6g} deg")
+        if not (math.isfinite(cone) and 0.0 < cone <= limit and cone < math.pi):
+            raise ParameterError(f"{name} {math.degrees(cone):g} is not allowed for the {instrument} fiber: must be "
+                                 f"in (0, {min(math.degrees(limit), 180.0):.6g}{']' if limit < math.pi else ')'} "
+                                 f"deg ({why})")
+        return cone
+
     def to_toml_tables(self) -> dict[str, dict[str, Any]]:
         """The design as TOML tables in file units; an empty table (an [angled_fiber] that
         sets nothing) is left out, so designs without one keep their earlier digests."""

@@ -231,23 +231,31 @@ class ContactSweep:
 
 
 def physics_contact_sweep(built, targets: int = 2000, hold_steps: int = 20, seed: int = 0,
-                          start=None) -> ContactSweep:
+                          start=None, model=None) -> ContactSweep:
     """Random fiber targets (tendon, roll, advance uniform in the box; the scope held at
     the start) through sim.physics.controller.Controller, each held `hold_steps` steps, with
     the deepest instrument-hull contact of every step (geometric overlap: a contact
     still inside the instrument's margin, at a positive distance, is no depth).
-    start: the q [SI] the controller and the data start from (default the scene's)."""
+    start: the q [SI] the controller and the data start from (default the scene's).
+    model: the model stepped (default the scene's; `exported_model` gives the one its
+    scene.xml loads to, the model a user of that file steps)."""
     import mujoco
 
     from larynx_sim.sim.physics.controller import Controller
 
-    model, data = built.model, built.new_data()
+    controller = Controller(built)
+    if model is not None:
+        controller.model = model
+    model = controller.model
+    data = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, data, model.key("start").id)
+    mujoco.mj_forward(model, data)
     names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, i) or "" for i in range(model.ngeom)]
     tissue = np.array([n.startswith("tissue/hull") for n in names])
     instrument = np.array([n.startswith("instrument/") for n in names])
-    controller = Controller(built)
     if start is not None:  # the instrument's joints where the kinematics put them at q
-        built.configurator.apply(data, start)
+        data.qpos[:] = built.configurator.qpos(start)
+        mujoco.mj_forward(model, data)
     start = np.asarray(built.start_configuration if start is None else start, dtype=float)
     box = built.configurator.box
     controller.reset(start)
@@ -275,19 +283,44 @@ def physics_contact_sweep(built, targets: int = 2000, hold_steps: int = 20, seed
     return ContactSweep(steps, deepest, over_02, over_05, warnings, nans, touching)
 
 
+def exported_model(built):
+    """The MjModel that the scene.xml `larynx-sim build` writes for `built` loads to: the
+    scene written to a temporary folder (sim.scene.files.write_scene) and read back."""
+    import tempfile
+
+    import mujoco
+
+    from larynx_sim.sim.scene.files import write_scene
+
+    with tempfile.TemporaryDirectory(prefix="larynx-sim-exported-") as folder:
+        path = write_scene(built.spec, f"{folder}/scene")
+        return mujoco.MjModel.from_xml_path(str(path))
+
+
+def _sweep_detail(what: str, targets: int, sweep: ContactSweep) -> str:
+    return (f"{what}, {targets} random fiber targets x 20 steps: deepest instrument-hull contact "
+            f"{sweep.deepest * 1e3:.3f} mm; steps deeper than 0.2 mm {sweep.over_0_2mm} of {sweep.steps}, "
+            f"deeper than 0.5 mm {sweep.over_0_5mm}; MuJoCo warnings {sweep.warnings}; NaN steps {sweep.nans}; "
+            f"steps with a contact {sweep.touching}")
+
+
 def bench_physics(anatomy: str = "phantom-1", targets: int = 2000) -> list[BenchResult]:
-    """Time and contact depth of the physics sweep (`physics_contact_sweep`)."""
+    """Time and contact depth of the physics sweep (`physics_contact_sweep`), on the
+    built scene and on the scene.xml it exports (600 targets: 12,000 steps)."""
     from larynx_sim.sim.scene.builder import SceneDescription, build
 
     built = build(SceneDescription(anatomy=anatomy, instrument="steerable"))
     start = time.perf_counter()
     sweep = physics_contact_sweep(built, targets)
     wall = time.perf_counter() - start
-    detail = (f"{anatomy}, steerable, {targets} random fiber targets x 20 steps: deepest instrument-hull contact "
-              f"{sweep.deepest * 1e3:.3f} mm; steps deeper than 0.2 mm {sweep.over_0_2mm} of {sweep.steps}, "
-              f"deeper than 0.5 mm {sweep.over_0_5mm}; MuJoCo warnings {sweep.warnings}; NaN steps {sweep.nans}; "
-              f"steps with a contact {sweep.touching}")
-    return [_summary("physics_sweep_per_step", [wall / max(sweep.steps, 1)], None, detail)]
+    exported = physics_contact_sweep(built, EXPORTED_TARGETS, model=exported_model(built))
+    return [_summary("physics_sweep_per_step", [wall / max(sweep.steps, 1)], None,
+                     _sweep_detail(f"{anatomy}, steerable", targets, sweep)),
+            _summary("physics_exported_deepest", [exported.deepest], None,
+                     _sweep_detail(f"{anatomy}, steerable, the exported scene.xml", EXPORTED_TARGETS, exported))]
+
+
+EXPORTED_TARGETS = 600  # the sweep on the exported scene: 12,000 steps (issue 24)
 
 
 def bench_sweep_figures(anatomy: str = "phantom-1") -> list[BenchResult]:

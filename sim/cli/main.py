@@ -149,11 +149,15 @@ def _quiet_libraries(debug: bool) -> None:
 
 def _stdout_closed() -> bool:
     """Whether standard output was closed when we started (`larynx-sim ... >&-`)."""
-    if sys.stdout is None:
+    if sys.stdout is None:  # Python's sys.stdout when descriptor 1 was closed at its start
         return True
     try:
-        os.fstat(sys.stdout.fileno())
+        descriptor = sys.stdout.fileno()
     except (OSError, ValueError, AttributeError):
+        return False  # an in-memory stream (a test's capture): it takes what is written
+    try:
+        os.fstat(descriptor)
+    except OSError:
         return True
     return False
 

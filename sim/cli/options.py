@@ -118,3 +118,29 @@ def default_output(kind: str | None = None) -> Path:
     without a kind); writing it is models.files.atomic_files.staged_folder's."""
     stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
     return Path("results") / (f"{kind}-{stamp}" if kind else stamp)
+
+
+ANNOUNCE_ABOVE_S = 20.0  # a run estimated to take longer says so before it starts
+
+
+def announce_cost(command: str, seconds: float, what: str) -> None:
+    """Say on stderr, before the work starts, what a long run will cost (`what`, e.g.
+    "20000 poses x 1000 rays") and about how long it takes here, where that is over
+    ANNOUNCE_ABOVE_S; quiet for short runs."""
+    import sys
+
+    if seconds > ANNOUNCE_ABOVE_S:
+        shown = f"{seconds:.0f} s" if seconds < 120 else f"{seconds / 60:.0f} min"
+        print(f"larynx-sim {command}: {what}: about {shown} on this machine", file=sys.stderr, flush=True)
+
+
+# A coverage run's cost here (README "Speed": Intel Xeon, 2 cores; the shared scans take
+# up to twice as long): the scene, the sampler per configuration, the laser and camera
+# passes per configuration x ray. First runs on an anatomy add its hulls (30-90 s, once).
+RUN_SCENE_S, RUN_CONFIG_S, RUN_RAY_S = 1.0, 0.7e-3, 0.5e-6
+
+
+def coverage_seconds(runs: int, configs: int, rays: int, workers: int) -> float:
+    """About how long `runs` coverage runs of configs x rays take on `workers` processes [s]."""
+    per_run = RUN_SCENE_S + configs * RUN_CONFIG_S + configs * rays * RUN_RAY_S
+    return per_run * -(-runs // max(1, workers))

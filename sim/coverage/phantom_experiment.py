@@ -23,6 +23,7 @@ import numpy as np
 from larynx_sim.models.anatomy.surfaces import Anatomy
 from larynx_sim.models.endoscope.endoscope_spec import EndoscopeDesign
 from larynx_sim.models.endoscope.tracked_poses import TipPoses
+from larynx_sim.models.errors import ParameterError
 from larynx_sim.models.se3 import perpendicular
 from larynx_sim.models.sheath.design import Design
 from larynx_sim.sim.coverage.laser import beam_rays
@@ -80,10 +81,24 @@ def beam_pose(position: np.ndarray, direction: np.ndarray) -> np.ndarray:
     return pose
 
 
+RAYS_PER_CALL = 262_144  # rays of whole poses cast together (about 50 MB of arrays), not one pose at a time
+MAX_RAYS = 100_000_000  # poses x rays of one experiment: about 2.5 min here (SECONDS_PER_RAY)
+SECONDS_PER_RAY = 1.5e-6  # measured on phantom-1 with camera columns (Intel Xeon, 2 cores): the estimate's rate
+
+
 def run_phantom_experiment(anatomy: Anatomy, poses: TipPoses, params: PhantomParams = PhantomParams(),
-                           endoscope: EndoscopeDesign | None = None) -> PhantomRun:
+                           endoscope: EndoscopeDesign | None = None, progress=None) -> PhantomRun:
     """Cast the laser from every pose, given in the mesh frame [m], onto the scored
-    surface; the camera check uses `endoscope`'s camera (default: the Pentax's)."""
+    surface; the camera check uses `endoscope`'s camera (default: the Pentax's). The rays
+    of as many whole poses as fit in RAYS_PER_CALL are cast together, each pose's drawn in
+    turn from one stream (the same rays as one pose at a time), so time is linear in
+    poses x rays (at most MAX_RAYS) and memory flat: `progress(n)` is told of every n
+    poses done."""
+    if len(poses.positions) * params.rays > MAX_RAYS:
+        raise ParameterError(f"{len(poses.positions)} tip poses x {params.rays} rays = "
+                             f"{len(poses.positions) * params.rays:.3g} rays are not allowed: at most {MAX_RAYS:.0e} "
+                             "(fewer poses or fewer --rays)")
+    per_call = max(1, RAYS_PER_CALL // params.rays)
     endoscope = endoscope or EndoscopeDesign()
     scored = anatomy.scored
     engine = make_ray_engine(scored, params.backend)
@@ -91,24 +106,26 @@ def run_phantom_experiment(anatomy: Anatomy, poses: TipPoses, params: PhantomPar
     seen_hits = np.zeros(len(scored.faces), dtype=np.int64)
     rng = np.random.default_rng(np.random.SeedSequence([params.seed, 1]))  # as sim.coverage
     reaching = 0
-    for i in range(len(poses.positions)):
-        origins, directions = beam_rays(beam_pose(poses.positions[i], poses.directions[i]), params.rays,
-                                        params.divergence / 2.0, rng)
+    for first in range(0, len(poses.positions), per_call):
+        chunk = range(first, min(first + per_call, len(poses.positions)))
+        shots = [beam_rays(beam_pose(poses.positions[i], poses.directions[i]), params.rays,
+                           params.divergence / 2.0, rng) for i in chunk]
+        origins, directions = np.concatenate([o for o, _ in shots]), np.concatenate([d for _, d in shots])
+        owner = np.repeat(np.arange(first, chunk.stop), params.rays)  # the pose of each ray
         reached = engine.first_hits(origins, directions, params.laser_range)
         ok = reached.hit
-        if not ok.any():
-            continue
-        reaching += 1
+        reaching += len(np.unique(owner[ok]))
         face, point = reached.face[ok], reached.point[ok]
         np.add.at(hits, face, 1)
-        if poses.camera_positions is None:
-            continue
-        seen = visible_from(engine, poses.camera_positions[i], point, face, poses.camera_directions[i],
-                            endoscope.camera_fov, endoscope.camera_near, endoscope.camera_far)
-        np.add.at(seen_hits, face[seen], 1)
+        if poses.camera_positions is not None and ok.any():
+            seen = visible_from(engine, poses.camera_positions[owner[ok]], point, face,
+                                poses.camera_directions[owner[ok]], endoscope.camera_fov, endoscope.camera_near,
+                                endoscope.camera_far)
+            np.add.at(seen_hits, face[seen], 1)
+        if progress is not None:
+            progress(len(chunk))
     lo, hi = scored.bounds
     outside = int(np.sum(np.any((poses.positions < lo) | (poses.positions > hi), axis=1)))
     return PhantomRun(hits=hits, seen_hits=hits.copy() if poses.camera_positions is None else seen_hits,
                       camera_check="none" if poses.camera_positions is None else "rays",
                       poses_reaching=reaching, outside_bounds=outside, params=params)
-

@@ -33,7 +33,7 @@ import numpy as np
 from larynx_sim.models.endoscope.instrument_choice import parse_instrument
 from larynx_sim.models.errors import ParameterError
 from larynx_sim.models.run_limits import CONFIG_RAYS as _CONFIG_RAYS
-from larynx_sim.models.run_limits import LIMITS, SEED_END
+from larynx_sim.models.run_limits import LIMITS, MAX_CHECKPOINTS, SEED_END
 from larynx_sim.models.sheath.design import LASER_RANGE
 from larynx_sim.sim.coverage.ray_stage import cast_coverage
 from larynx_sim.sim.scene.builder import SceneDescription, build
@@ -84,6 +84,9 @@ class CoverageParams:
         if self.camera_check not in CAMERA_CHECKS:
             raise ParameterError(f"--camera-check {self.camera_check!r} is not allowed: "
                                  f"one of {', '.join(CAMERA_CHECKS)}")
+        if len(self.checkpoints) > MAX_CHECKPOINTS:  # issue 24: each keeps three per-face masks
+            raise ParameterError(f"--checkpoints: {len(self.checkpoints)} counts are not allowed: at most "
+                                 f"{MAX_CHECKPOINTS}")
         for n in self.checkpoints:
             if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= self.configs:
                 raise ParameterError(f"--checkpoints {n!r} is not allowed: each must be an integer in "
@@ -96,6 +99,10 @@ class CoverageJob:
 
     description: SceneDescription
     params: CoverageParams = field(default_factory=CoverageParams)
+
+    def __post_init__(self) -> None:
+        if self.params.divergence is not None:  # issue 24: the flag is refused where the design file's value is
+            self.description.design.check_beam_cone(self.description.instrument, self.params.divergence)
 
 
 @dataclass

@@ -19,10 +19,10 @@ Notches behind the channel exit are held straight by their `in_channel` joint
 equalities (models.sheath.sheath_spec), switched each step from the carriage's advance: the
 endoscope itself does not collide with the instrument.
 
-Physics (models.sheath.sheath_spec, models.mjcf_defaults): the controller steps its own copy of
-the scene's model (`model`) whose instrument geoms carry the contact margin, which the
-scene itself leaves out so that the kinematic collision checks count only touching
-geoms; a data made from the scene's model steps with it (same sizes). The tendon's
+Physics (models.sheath.sheath_spec, models.mjcf_defaults): the controller steps the scene's
+own model (`model`), whose instrument geoms carry the contact margin and whose solver
+has noslip, as the exported scene.xml does (the kinematic collision checks count only
+contacts at dist <= 0, so the margin does not change them). The tendon's
 ctrl leads the setpoint by its speed times kv / kp of the servo, so the servo's damping
 does not hold the tendon back while it moves at the commanded speed.
 
@@ -33,7 +33,6 @@ pre-curvature, so the scene must be built from `calibrated_description(...)`.
 
 from __future__ import annotations
 
-import copy
 from dataclasses import replace
 import math
 
@@ -42,7 +41,6 @@ import numpy as np
 
 from larynx_sim.models.endoscope.configuration_space import Q
 from larynx_sim.models.errors import ParameterError
-from larynx_sim.models.mjcf_defaults import instrument_contact_margin
 from larynx_sim.models.sheath.actuation import ActuationUnit
 from larynx_sim.models.sheath.calibration import TendonCalibration
 from larynx_sim.models.sheath.design import Design
@@ -112,8 +110,8 @@ class Controller:
 
     Attributes: `box` (commanded bounds; the tendon's upper bound is the calibrated full
     closure), `tendon_limit` (the bend-limit clamp, commanded [m]), `start` (the scene's
-    start configuration, commanded), `target`, `setpoint`, `model` (the physics copy
-    with the contact margin, to step with), `tendon_lead` (kv / kp of the tendon servo
+    start configuration, commanded), `target`, `setpoint`, `model` (the scene's model,
+    to step with), `tendon_lead` (kv / kp of the tendon servo
     [s], 0 without a tendon).
     """
 
@@ -128,7 +126,7 @@ class Controller:
             raise ParameterError("the scene was built without the calibration's pre-curvature "
                                  f"({math.degrees(calibration.intercept):.2f} deg); build it from "
                                  "larynx_sim.sim.physics.controller.calibrated_description(description, calibration)")
-        self.model = instrument_contact_margin(copy.deepcopy(built.model))
+        self.model = built.model
         self.configurator = built.configurator
         self.design, self.calibration = design, calibration
         self.dt = float(built.model.opt.timestep)

@@ -145,7 +145,7 @@ def _checked_start(configurator: SceneConfigurator, model: mujoco.MjModel, anato
 
 
 def _touching(configurator: SceneConfigurator, data: mujoco.MjData) -> str:
-    counted = configurator.counted_contacts(data)
+    counted = configurator.touching(data)
     bodies = {configurator.model.body(configurator.model.geom_bodyid[g]).name.split("/")[0]
               for g in data.contact.geom[counted].ravel()}
     return " and the ".join(name for name in ("endoscope", "instrument") if name in bodies) or "scene"

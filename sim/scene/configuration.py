@@ -12,6 +12,7 @@ whether the instrument or the endoscope touches the tissue hulls.
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass
 import math
 
@@ -107,6 +108,15 @@ class ConfigurationQuery:
     collides: bool
 
 
+def _without_margins(model: mujoco.MjModel) -> mujoco.MjModel:
+    """`model` itself where no geom has a contact margin, else a copy with none."""
+    if not model.geom_margin.any():
+        return model
+    bare = copy.deepcopy(model)
+    bare.geom_margin[:] = 0.0
+    return bare
+
+
 def _pose(pos: np.ndarray, mat: np.ndarray) -> np.ndarray:
     pose = np.eye(4)
     pose[:3, :3] = mat.reshape(3, 3)
@@ -120,6 +130,12 @@ class SceneConfigurator:
     def __init__(self, model: mujoco.MjModel, instrument: str, design: Design = Design(),
                  endoscope: EndoscopeDesign = EndoscopeDesign(), tendon_range: str = "closure"):
         self.model, self.instrument = model, instrument
+        # Issue 24: the scene's instrument geoms carry the physics' 0.4 mm contact margin, and
+        # with a margin MuJoCo's convex collider returns depths a few um off, which flipped
+        # sampler decisions at the 0.1 mm hull guard. The kinematic checks measure geometry
+        # on a copy without margins (same seed, same areas as before), and `touching`
+        # counts only dist <= 0.
+        self._contact_model = _without_margins(model)
         self.box = configuration_box(instrument, design, endoscope, tendon_range)
         self._segment = endoscope.segment_length
         adr = lambda name: int(model.jnt_qposadr[model.joint(name).id])  # noqa: E731
@@ -208,10 +224,17 @@ class SceneConfigurator:
             counted[np.flatnonzero(scope)[ahead | ~self._is_shaft[mine[scope]]]] = True
         return np.flatnonzero(counted)
 
+    def touching(self, data: mujoco.MjData) -> np.ndarray:
+        """The counted contacts (after mj_collision) whose geoms touch: dist <= 0. The
+        instrument's contact margin (models.mjcf_defaults) also reports pairs up to 0.4 mm
+        apart, which are no collision (issue 24: the margin lives in the scene)."""
+        counted = self.counted_contacts(data)
+        return counted[data.contact.dist[counted] <= 0.0]
+
     def contacts(self, data: mujoco.MjData) -> bool:
         """Whether the instrument or the endoscope touches the tissue hulls (after `apply`)."""
-        mujoco.mj_collision(self.model, data)
-        return len(self.counted_contacts(data)) > 0
+        mujoco.mj_collision(self._contact_model, data)
+        return len(self.touching(data)) > 0
 
     def penetration(self, data: mujoco.MjData, q) -> float:
         """Deepest counted contact of configuration q with the tissue hulls [m] (0: none)."""
@@ -223,9 +246,9 @@ class SceneConfigurator:
         for i, qpos in enumerate(self.qpos_many(q)):
             data.qpos[:] = qpos
             mujoco.mj_kinematics(self.model, data)
-            mujoco.mj_collision(self.model, data)
+            mujoco.mj_collision(self._contact_model, data)
             counted = self.counted_contacts(data)
-            if len(counted):
+            if len(counted):  # a contact within a margin (dist > 0) is no depth
                 out[i] = max(0.0, -data.contact.dist[counted].min())
         return out
 

@@ -20,7 +20,7 @@
 from __future__ import annotations
 
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 import errno
 import fcntl
 import hashlib
@@ -45,9 +45,6 @@ class StudyRecord:
     name: str
     source: str
     hash: str
-
-    def as_dict(self) -> dict:
-        return {"name": self.name, "source": self.source, "hash": self.hash}
 
     def __str__(self) -> str:
         return f"study {self.name!r} ({self.source}, hash {self.hash[:12]})"
@@ -81,7 +78,7 @@ def read_study_record(out: Path) -> StudyRecord | None:
 
 
 def write_study_record(folder: Path, record: StudyRecord) -> None:
-    atomic_write_text(folder / STUDY_FILE, json.dumps(record.as_dict(), indent=2) + "\n")
+    atomic_write_text(folder / STUDY_FILE, json.dumps(asdict(record), indent=2) + "\n")
 
 
 def _lock_path(out: Path) -> Path:

@@ -8,6 +8,7 @@ from larynx_sim.models.errors import LarynxSimError
 from larynx_sim.sim.cli.options import print_json
 
 # sim.bench.suite.BENCHMARKS, not imported here so that parsing a command line loads no MuJoCo
+MAX_REPEATS = 10_000  # runs per figure: 100,000 collision queries, a few minutes of settles at most
 BENCH_CHOICES = ("settle", "collision", "rays", "protocol", "strict", "table2", "render", "physics", "sweep",
                  "reach", "report")
 
@@ -21,8 +22,9 @@ def cmd_bench(args: argparse.Namespace) -> int:
     from larynx_sim.models.files.provenance import machine_description, versions
     from larynx_sim.sim.bench.suite import BENCHMARKS, run_benchmarks
 
-    if args.repeats < 1:
-        raise LarynxSimError(f"--repeats {args.repeats} is not allowed: must be >= 1")
+    if not 1 <= args.repeats <= MAX_REPEATS:
+        raise LarynxSimError(f"--repeats {args.repeats} is not allowed: must be in [1, {MAX_REPEATS}] (collision "
+                             "queries run 10x as many)")
     results = run_benchmarks(repeats=args.repeats, only=tuple(args.only or BENCHMARKS),
                              anatomy=args.anatomy or "phantom-1")
     machine = machine_description()
@@ -43,7 +45,7 @@ def register(subparsers) -> None:
     p = subparsers.add_parser("bench", help="time the hot paths on this machine",
                        description="Benchmarks, each printed with the machine's CPU model.")
     p.add_argument("--repeats", type=int, default=200,
-                   help="runs per figure (default 200; collision queries run 10x as many)")
+                   help=f"runs per figure (default 200, at most {MAX_REPEATS}; collision queries run 10x as many)")
     p.add_argument("--only", action="append",
                    choices=BENCH_CHOICES,
                    help="run only this benchmark (repeatable; default all): protocol = one paper-protocol run, "

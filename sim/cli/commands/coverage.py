@@ -14,6 +14,8 @@ from larynx_sim.sim.cli.options import (
     add_design_option,
     add_fiber_option,
     add_output_folder_option,
+    announce_cost,
+    coverage_seconds,
     print_json,
     scene_description,
 )
@@ -83,6 +85,8 @@ def cmd_coverage(args: argparse.Namespace) -> int:
     out = check_output_folder(args.out or default_output())
     jobs, calibration = _coverage_jobs(args)
     workers = args.workers or min(len(jobs), os.cpu_count() or 1)
+    announce_cost("coverage", coverage_seconds(len(jobs), args.configs, args.rays, workers),
+                  f"{len(jobs)} runs of {args.configs} configurations x {args.rays} rays on {workers} worker(s)")
     bar = None
     if not args.quiet and sys.stderr.isatty():
         from tqdm import tqdm

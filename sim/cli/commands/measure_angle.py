@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import warnings
 
 import numpy as np
 
@@ -23,13 +22,14 @@ def _read_image(path: str):
     from PIL import Image, UnidentifiedImageError
 
     data = read_bytes(path, "image", IMAGE_LIMIT)
+    pil_limit, Image.MAX_IMAGE_PIXELS = Image.MAX_IMAGE_PIXELS, None  # PIL's own bomb check: ours is below
     try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")  # PIL's DecompressionBombWarning: the limit below says it
-            with Image.open(io.BytesIO(data)) as header:  # reads the header only
-                width, height = header.size
-    except (UnidentifiedImageError, OSError, ValueError, Image.DecompressionBombError):
+        with Image.open(io.BytesIO(data)) as header:  # reads the header only
+            width, height = header.size
+    except (UnidentifiedImageError, OSError, ValueError):
         raise InputFileError(f"image {path!r} cannot be read as an image (PNG, JPEG, TIFF, BMP, ...)") from None
+    finally:
+        Image.MAX_IMAGE_PIXELS = pil_limit
     if width * height > PIXEL_LIMIT:
         raise ParameterError(f"image {path!r} is {width} x {height} px = {width * height / 1e6:.3g} megapixels: at "
                              f"most {PIXEL_LIMIT / 1e6:g} megapixels are allowed")

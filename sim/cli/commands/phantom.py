@@ -7,7 +7,13 @@ import json
 import math
 import sys
 
-from larynx_sim.sim.cli.options import add_anatomy_options, add_output_folder_option, print_json, scene_description
+from larynx_sim.sim.cli.options import (
+    add_anatomy_options,
+    add_output_folder_option,
+    announce_cost,
+    print_json,
+    scene_description,
+)
 
 
 def _poses_csv(poses) -> bytes:
@@ -40,19 +46,31 @@ def cmd_phantom(args: argparse.Namespace) -> int:
     from larynx_sim.models.sheath.design import Design
     from larynx_sim.sim.cli.options import default_output
     from larynx_sim.sim.coverage.outputs import missing_pictures, render_picture
-    from larynx_sim.sim.coverage.phantom_experiment import PhantomParams, run_phantom_experiment
+    from larynx_sim.sim.coverage.phantom_experiment import SECONDS_PER_RAY, PhantomParams, run_phantom_experiment
     from larynx_sim.sim.scene.builder import load_scene_anatomy
 
     if not args.anatomy:
         raise ParameterError("--anatomy is required: the printed phantom's mesh (phantom-1, phantom-2, a folder "
                              "or a mesh file)")
     out = check_output_folder(args.out or default_output("phantom"))
+    Design().check_beam_cone("steerable", math.radians(args.divergence_deg))  # the sheath's fiber's cone at most
     params = PhantomParams(rays=args.rays, divergence=math.radians(args.divergence_deg),
                            laser_range=args.laser_range_mm * 1e-3, seed=args.seed)
     matrix = load_registration(args.registration)
     poses = read_tip_poses(args.tip_poses).transformed(matrix)
     anatomy = load_scene_anatomy(scene_description(args, args.anatomy, "steerable", Design()))
-    run = run_phantom_experiment(anatomy, poses, params)
+    rays = len(poses.positions) * params.rays
+    announce_cost("phantom", rays * SECONDS_PER_RAY, f"{len(poses.positions)} tip poses x {params.rays} rays")
+    bar = None
+    if sys.stderr.isatty():
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(poses.positions), desc="phantom poses", unit="pose", file=sys.stderr)
+    try:
+        run = run_phantom_experiment(anatomy, poses, params, progress=bar.update if bar else None)
+    finally:
+        if bar:
+            bar.close()
     areas = coverage_areas(anatomy.scored, run.covered, anatomy.scored_regions, anatomy.region_names)
     if run.outside_bounds:
         print(f"larynx-sim phantom: warning: {run.outside_bounds} of {len(poses.positions)} tip positions lie "

@@ -32,6 +32,7 @@ from larynx_sim.sim.cli.options import (
     add_calibration_option,
     add_design_option,
     add_fiber_option,
+    announce_cost,
     scene_description,
 )
 
@@ -97,7 +98,6 @@ def _progress(args: argparse.Namespace, total: int, desc: str, unit: str):
 def cmd_render(args: argparse.Namespace) -> int:
     from larynx_sim.models.sheath.calibration import load_calibration
     from larynx_sim.models.sheath.design_file import load_design
-
     from larynx_sim.sim.render.offscreen import display_missing
 
     _check_flags(args)
@@ -148,6 +148,8 @@ def _render_scene(args: argparse.Namespace, design, calibration) -> int:
     if not (math.isfinite(time_s) and 0.0 <= time_s <= trajectory.duration):
         raise ParameterError(f"--time-s {time_s:g} is not allowed: must be in [0, {trajectory.duration:g}] s "
                              f"(the duration of {trajectory.name})")
+    _check_work(trajectory, time_s if args.still is not None else trajectory.duration,
+                None if args.still is not None else len(frame_times(trajectory, fps)), width * height)
     description = calibrated_description(scene_description(args, args.anatomy or DEFAULT_ANATOMY, fiber, design),
                                          calibration)
     covered = None
@@ -175,6 +177,35 @@ def _render_scene(args: argparse.Namespace, design, calibration) -> int:
     print(f"wrote {info.path}: {info.frames} frames, {info.width}x{info.height}, {info.fps:g} fps, {info.codec}, "
           f"{info.duration_s:.2f} s ({where})")
     return 0
+
+
+# Render's work (issue 24): at most PLAY_LIMIT_S of trajectory played with physics and
+# MAX_FRAMES video frames; the estimate (STEP_S a physics step, FRAME_S plus PIXEL_S a
+# pixel per frame: phantom-1 on this machine, Intel Xeon, 2 cores, CPU GL) is said before
+# a long run starts.
+PLAY_LIMIT_S = 600.0
+MAX_FRAMES = 36_000  # 20 min of video at 30 fps
+MAX_FRAME_PIXELS = MAX_FRAMES * 640 * 480  # frames x pixels: the video's drawing, about 20 min here
+STEP_S, FRAME_S, PIXEL_S = 135e-6, 5e-3, 1.0e-7
+
+
+def _check_work(trajectory, played_s: float, frames: int | None, pixels: int) -> None:
+    """ParameterError past PLAY_LIMIT_S or MAX_FRAMES; else the estimate where it is long."""
+    if played_s > PLAY_LIMIT_S:
+        what = "--time-s" if frames is None else f"the video of {trajectory.name}"
+        raise ParameterError(f"{what} {played_s:g} s is not allowed: render plays at most {PLAY_LIMIT_S:g} s of "
+                             f"trajectory ({PLAY_LIMIT_S / 1e-3:,.0f} physics steps, about "
+                             f"{PLAY_LIMIT_S / 1e-3 * STEP_S / 60:.0f} min here)")
+    if frames is not None and frames > MAX_FRAMES:
+        raise ParameterError(f"{frames} video frames are not allowed: at most {MAX_FRAMES} (a lower --fps or a "
+                             "shorter trajectory)")
+    if frames is not None and frames * pixels > MAX_FRAME_PIXELS:
+        raise ParameterError(f"{frames} frames of {pixels / 1e6:.2g} megapixels are not allowed: at most "
+                             f"{MAX_FRAME_PIXELS / 1e9:.1f} gigapixels of video (20 min at 640 x 480 and 30 fps), "
+                             "about 20 min here")
+    seconds = played_s / 1e-3 * STEP_S + (frames or 1) * (FRAME_S + pixels * PIXEL_S)
+    what = f"{played_s:g} s of physics" + (f" and {frames} frames" if frames is not None else " and one frame")
+    announce_cost("render", seconds, what)
 
 
 def _write_still(args, built, trajectory, time_s: float, calibration, renderer, where: str) -> int:

@@ -8,7 +8,9 @@ import sys
 from larynx_sim.sim.cli.options import (
     add_executor_options,
     add_output_folder_option,
+    announce_cost,
     check_executor_options,
+    coverage_seconds,
     print_json,
 )
 
@@ -82,6 +84,12 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     check_executor_options(args)
     check_output_folder(args.out)
     study = load_study(args.study)
+    runs = len(study.designs) * len(study.anatomies) * len(study.fibers) * len(study.seeds)
+    workers = args.workers or DEFAULT_WORKERS
+    announce_cost("sweep", coverage_seconds(runs, study.configs, study.rays, workers),
+                  f"at most {runs} runs of {study.configs} configurations x {study.rays} rays"
+                  + ("" if args.scheduler else f" on {workers} worker(s)") + " (infeasible designs and stored jobs "
+                  "are not run)")
     bar = ProgressBar(args.quiet)
     try:
         result = run_sweep(study, args.out, scheduler=args.scheduler, workers=args.workers or DEFAULT_WORKERS,

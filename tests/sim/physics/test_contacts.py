@@ -52,12 +52,11 @@ def test_instrument_contacts_follow_the_timestep(phantom_scenes):
     assert np.all(model.geom_priority[instrument] == INSTRUMENT_CONTACT_PRIORITY)
     assert np.all(model.geom_priority[tissue] < INSTRUMENT_CONTACT_PRIORITY)
     assert np.allclose(model.geom_solimp[instrument], CONTACT_SOLIMP)
-    # The margin is the controller's, for physics only: the scene's kinematic checks see none.
-    assert np.all(model.geom_margin[instrument] == 0.0)
-    physics = Controller(built).model
-    assert np.all(physics.geom_margin[instrument] == CONTACT_MARGIN)
-    assert physics.opt.noslip_iterations == NOSLIP_ITERATIONS and model.opt.noslip_iterations == 0
-    assert np.all(physics.geom_margin[tissue] == 0.0)
+    # The margin and noslip are the scene's own (issue 24): the controller steps the scene's model.
+    assert np.all(model.geom_margin[instrument] == CONTACT_MARGIN)
+    assert model.opt.noslip_iterations == NOSLIP_ITERATIONS
+    assert np.all(model.geom_margin[tissue] == 0.0)
+    assert Controller(built).model is model
     fiber = phantom_scenes["traditional"].model  # the bare fiber gets the same contacts
     straight = _geoms(fiber, "instrument/")
     assert straight and np.allclose(fiber.geom_solref[straight], [2 * TIMESTEP, 1.0])

@@ -22,9 +22,11 @@ import hashlib
 import importlib.metadata
 import json
 import math
-import multiprocessing
 import os
 import signal
+import subprocess
+import sys
+import tempfile
 import threading
 import time
 
@@ -157,10 +159,13 @@ def coacd_parts(vertices_mm: np.ndarray, faces: np.ndarray, params: dict) -> lis
     return [np.asarray(v, dtype=np.float64) for v, _ in parts]
 
 
-def _coacd_child(connection, vertices_mm, faces, params: dict, parent: int) -> None:
-    """The child process of `_run_coacd`: Ctrl-C is the parent's, which kills it; it ends
-    with the parent, also after a SIGKILL that no handler sees."""
+def _child_main() -> None:
+    """The child process of `_in_child` (`python -c`): reads the wall and the parameters
+    from the .npz named by argv[1], writes the parts to the .npz named by argv[2]. Ctrl-C
+    is the parent's, which kills it; it ends with the parent, also after a SIGKILL that no
+    handler sees."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    parent = os.getppid()
 
     def watch() -> None:
         while os.getppid() == parent:
@@ -168,45 +173,50 @@ def _coacd_child(connection, vertices_mm, faces, params: dict, parent: int) -> N
         os._exit(1)
 
     threading.Thread(target=watch, daemon=True).start()
-    try:
-        connection.send(("parts", coacd_parts(vertices_mm, faces, params)))
-    except Exception as exc:  # noqa: BLE001 - CoACD's failure goes to the parent as one line
-        connection.send(("failed", f"{type(exc).__name__}: {' '.join(str(exc).split())[:300]}"))
+    with np.load(sys.argv[1], allow_pickle=False) as data:
+        vertices_mm, faces, params = data["vertices"], data["faces"], json.loads(str(data["params"]))
+    parts = coacd_parts(vertices_mm, faces, params)
+    np.savez(sys.argv[2] + ".part.npz", count=np.array(len(parts)), **{f"part_{i}": v for i, v in enumerate(parts)})
+    os.replace(sys.argv[2] + ".part.npz", sys.argv[2])
 
 
 def _in_child(vertices_mm: np.ndarray, faces: np.ndarray, params: dict) -> list[np.ndarray]:
-    """`coacd_parts` in a spawned child process, so that Ctrl-C ends it within
-    CHILD_POLL_S (CoACD's C++ loop never sees the signal: 52 s to end in this process)
-    and nothing half-done is kept: the cache entry is written here, after it returns."""
-    context = multiprocessing.get_context("spawn")
-    receive, send = context.Pipe(duplex=False)
-    child = context.Process(target=_coacd_child, args=(send, vertices_mm, faces, params, os.getpid()),
-                            daemon=True, name="larynx-sim-coacd")
-    child.start()
-    send.close()
-    try:
-        while not receive.poll(CHILD_POLL_S):
-            if not child.is_alive() and not receive.poll(0):
-                raise InternalError(f"CoACD ended without a result (its process exited with code {child.exitcode})")
-        kind, value = receive.recv()
-    except BaseException:
-        child.kill()
-        raise
-    finally:
-        child.join(5.0)
-        receive.close()
-    if kind == "failed":
-        raise InternalError(f"CoACD failed on the tissue wall: {value}")
-    return value
+    """`coacd_parts` in a child process, so that Ctrl-C ends it within CHILD_POLL_S
+    (CoACD's C++ loop never sees the signal: 52 s to end in this process) and nothing
+    half-done is kept: the cache entry is written by the caller, after it answers. The
+    child is a fresh interpreter (`python -c`, this process's import path), not a
+    multiprocessing one, so a script without a `__main__` guard is not run again."""
+    with tempfile.TemporaryDirectory(prefix="larynx-sim-coacd-") as folder:
+        given, answer = os.path.join(folder, "wall.npz"), os.path.join(folder, "parts.npz")
+        np.savez(given, vertices=vertices_mm, faces=faces, params=np.array(json.dumps(params)))
+        environment = {**os.environ, "PYTHONPATH": os.pathsep.join(p for p in sys.path if p)}
+        code = f"from {__name__} import _child_main; _child_main()"
+        child = subprocess.Popen([sys.executable, "-c", code, given, answer], env=environment,
+                                 stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+        try:
+            while True:
+                try:
+                    child.wait(timeout=CHILD_POLL_S)
+                    break
+                except subprocess.TimeoutExpired:
+                    continue
+        except BaseException:
+            child.kill()
+            child.wait()
+            raise
+        failure = child.stderr.read().decode("utf-8", "replace").strip().splitlines()
+        child.stderr.close()
+        if child.returncode != 0 or not os.path.exists(answer):
+            last = failure[-1] if failure else f"exit code {child.returncode}"
+            raise InternalError(f"CoACD failed on the tissue wall ({' '.join(last.split())[:300]})")
+        with np.load(answer, allow_pickle=False) as data:
+            return [data[f"part_{i}"] for i in range(int(data["count"]))]
 
 
 def _run_coacd(wall: TriangleMesh, params: DecompositionParams) -> list[TriangleMesh]:
     vertices_mm = np.asarray(wall.vertices) * 1e3
     faces = np.asarray(wall.faces, dtype=np.int32)
-    if multiprocessing.current_process().daemon:  # a daemonic worker (Dask's) may not have children
-        parts = coacd_parts(vertices_mm, faces, asdict(params))
-    else:
-        parts = _in_child(vertices_mm, faces, asdict(params))
+    parts = _in_child(vertices_mm, faces, asdict(params))
     hulls = [convex_hull_mesh(v * 1e-3) for v in parts]
     return [h for h in hulls if h is not None]
 

@@ -104,6 +104,9 @@ def display_missing() -> str | None:
         return None
     if os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"):
         return None
+    if not os.environ.get("MUJOCO_GL", "").strip():  # glfw as mujoco's own choice
+        return ("MUJOCO_GL is unset: set MUJOCO_GL=egl or osmesa before Python starts for offscreen GL (glfw, "
+                "mujoco's default, needs a display and DISPLAY and WAYLAND_DISPLAY are unset)")
     return ("MUJOCO_GL=glfw needs a display and there is none (DISPLAY and WAYLAND_DISPLAY are unset): set "
             "MUJOCO_GL=egl or osmesa for offscreen rendering")
 

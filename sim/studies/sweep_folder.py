@@ -5,9 +5,10 @@
   not where its file lies or how it is formatted). A sweep writes it to DIR/STUDY_FILE
   before its first job and into the finished folder.
 - `sweep_lock(out)`: an exclusive lock on a file beside DIR (`.DIR.sweep-lock`, so that
-  the final swap of DIR leaves it alone), held for the whole sweep; a second sweep into
-  the same folder is refused in one line. The kernel drops it when the process ends,
-  however it ends, so no stale lock outlives a killed sweep.
+  the final swap of DIR leaves it alone), held for the whole sweep and removed at its
+  end; a second sweep into the same folder is refused in one line. The kernel drops the
+  lock when the process ends, however it ends, so a file a killed sweep leaves is no
+  lock (the next sweep takes it).
 - `claim_folder(out, ...)`: whether this study's jobs may go into DIR. An absent or
   empty DIR is this sweep's own; DIR holding this study (same hash) is resumed
   (`resume`) or computed again; DIR holding another study, or another larynx-sim
@@ -105,6 +106,9 @@ def sweep_lock(out: Path):
             holder = " ".join(handle.read(200).split()) or "another process"
             raise ParameterError(f"--out '{out}' is in use by another sweep ({holder}): wait for it to end, or "
                                  "give another --out") from None
+        if _inode(path) != os.fstat(handle.fileno()).st_ino:  # the holder before us removed it meanwhile
+            raise ParameterError(f"--out '{out}' is in use by another sweep (it just ended or started): try "
+                                 "again") from None
         handle.seek(0)
         handle.truncate()
         handle.write(f"pid {os.getpid()} since {time.strftime('%Y-%m-%d %H:%M:%S')}\n")
@@ -112,7 +116,15 @@ def sweep_lock(out: Path):
         try:
             yield
         finally:
+            path.unlink(missing_ok=True)  # still held: whoever opened it before checks its inode, as above
             fcntl.flock(handle.fileno(), fcntl.LOCK_UN)
+
+
+def _inode(path: Path) -> int | None:
+    try:
+        return os.stat(path).st_ino
+    except OSError:
+        return None
 
 
 def _holds_anything(out: Path) -> bool:

@@ -22,3 +22,20 @@ def test_parse_toml_refuses_bad_syntax_with_the_source():
     assert parse_toml("a = 2\n[b]\nc = 'x'\n", "f.toml") == {"a": 2, "b": {"c": "x"}}
     with pytest.raises(InputFileError, match=r"f.toml: not valid TOML"):
         parse_toml("a = = 2", "f.toml")
+
+
+def test_a_file_over_its_limit_is_refused_from_its_size_and_an_endless_one_at_the_limit(tmp_path):
+    from larynx_sim.models.files.input_files import read_bytes
+
+    big = tmp_path / "big.csv"
+    big.write_bytes(b"x" * 101)
+    assert read_bytes(big, "table", limit=101) == b"x" * 101
+    with pytest.raises(InputFileError, match=r"table '.*big.csv' is 0.0 MB: larger than the 0.0001 MB allowed"):
+        read_bytes(big, "table", limit=100)
+    with pytest.raises(InputFileError, match=r"'/dev/zero' is larger than the 0.001 MB allowed for it \(not a regular"):
+        read_bytes("/dev/zero", "design file", limit=1000)
+
+
+def test_deeply_nested_toml_is_refused_in_one_line():
+    with pytest.raises(InputFileError, match="not valid TOML"):
+        parse_toml("a = " + "[" * 100_000, "deep.toml")

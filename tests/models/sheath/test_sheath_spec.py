@@ -103,3 +103,30 @@ def test_two_seconds_of_random_commands_stay_finite_and_warning_free(paper_model
     assert np.all(np.isfinite(data.qpos)) and np.all(np.isfinite(data.qvel))
     assert all(w.number == 0 for w in data.warning)
     assert np.all(data.qpos <= paper_model.jnt_range[:, 1] + 1e-3)
+
+
+@pytest.mark.parametrize("corner", [
+    {"outer_diameter": 0.5e-3, "inner_diameter": 0.25e-3, "notch_width": 0.475e-3, "notch_height": 0.02e-3,
+     "notch_spacing": 0.05e-3, "n_notches": 100, "density": 1000.0, "youngs_modulus": 10e9},
+    {"outer_diameter": 0.5e-3, "inner_diameter": 0.45e-3, "notch_width": 0.01e-3, "notch_height": 1e-3,
+     "notch_spacing": 10e-3, "n_notches": 1, "density": 1000.0, "youngs_modulus": 1000e9},
+    {"outer_diameter": 1.99e-3, "inner_diameter": 0.25e-3, "notch_width": 1.9e-3, "notch_height": 0.02e-3,
+     "notch_spacing": 0.05e-3, "n_notches": 1, "density": 25000.0, "youngs_modulus": 10e9, "end_cap_length": 0.0},
+])
+def test_designs_at_the_edges_of_their_ranges_compile_and_settle(corner):
+    """Issue 24: every design in range compiles in MuJoCo (a light piece gets the inertia
+    floor) and settles; before, a light thin tube failed with mjMINVAL."""
+    from larynx_sim.models.sheath.design import FiberDesign
+    from larynx_sim.sim.physics.sheath_sim import SheathSimulator
+
+    sheath = SheathDesign(**corner)
+    design = Design(sheath=sheath, fiber=FiberDesign(core_diameter=0.02e-3, cladding_diameter=0.05e-3))
+    equilibrium = SheathSimulator(design).settle(0.5 * SheathKinematics(sheath).tendon_full_closure)
+    assert 0.0 < equilibrium.bend_angle < SheathKinematics(sheath).phi_max
+
+
+def test_the_inertia_floor_leaves_the_paper_design_alone():
+    from larynx_sim.models.sheath.sheath_spec import MIN_PIECE_INERTIA
+
+    model = build_sheath_spec(Design()).compile()
+    assert model.body_inertia[1:].min() > MIN_PIECE_INERTIA  # the floor never applies to it

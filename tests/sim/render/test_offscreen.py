@@ -175,3 +175,16 @@ def test_egl_chosen_before_import_renders():
     if "RenderError" in out:
         pytest.skip(f"no EGL here: {out.strip()}")
     assert "MUJOCO_GL after import: egl" in out and "rendered (8, 8, 3)" in out
+
+
+def test_a_picture_is_bounded_by_its_pixels_and_by_the_gl_contexts_side(monkeypatch):
+    """Issue 24: 16384 x 16384 (20 GB of CPU GL) is refused by the pixel bound; a side
+    over what the GL context reports is refused naming it."""
+    with pytest.raises(ParameterError, match=r"--width 16384 x --height 16384 = 268.4 megapixels is not allowed"):
+        offscreen.check_image_size(16384, 16384, ("--width", "--height"))
+    monkeypatch.setattr(offscreen, "gl_max_side", lambda: (8192, "egl, a small GPU"))
+    assert offscreen.check_image_size(8192, 100, ask_gl=True) == (8192, 100)
+    with pytest.raises(ParameterError, match=r"width 10000 is not allowed: the GL context here \(egl, a small GPU\) "
+                                             r"draws at most 8192 px a side"):
+        offscreen.check_image_size(10000, 100, ask_gl=True)
+    assert offscreen.check_image_size(10000, 100) == (10000, 100)  # without asking: the flags' own bound only

@@ -315,6 +315,9 @@ def test_measure_angle_refuses_a_decompression_bomb_and_a_folder(tmp_path, capsy
     refused(cli(capsys, "measure-angle", _png_bomb(tmp_path / "bomb.png", 60_000)), "60000 x 60000 px",
             "at most 100 megapixels")
     refused(cli(capsys, "measure-angle", tmp_path), "is a folder")
+    tiny = _png_bomb(tmp_path / "tiny.png", 8)  # more image data than its header holds
+    result = subprocess_cli("measure-angle", tiny)  # libpng's C-level warning went to stderr (found by the flag sweep)
+    assert result.returncode == 2 and len(result.stderr.strip().splitlines()) == 1, result.stderr
 
 
 @pytest.fixture
@@ -627,9 +630,19 @@ def _required(command: str, tmp_path: Path) -> list[str]:
         "register": ["--phantom-fiducials", _fiducials(tmp_path / "a.csv", 1.0), "--mesh-fiducials",
                      _fiducials(tmp_path / "b.csv", 1.0)],
         "calibrate": [write(tmp_path / "m.csv", "trial,dl_mm,phi_deg\n1,0,0\n1,1,50\n")],
-        "measure-angle": [_png_bomb(tmp_path / "i.png", 8)], "report": [tmp_path],
+        "measure-angle": [_photo(tmp_path / "i.png")], "report": [tmp_path],
         "render": ["--still", tmp_path / "x.png"], "reach": ["--region", "ventricles"],
     }.get(command, [])
+
+
+def _photo(path: Path) -> Path:
+    """A 64 x 64 PNG: a bright bar on black."""
+    from PIL import Image
+
+    pixels = np.zeros((64, 64, 3), np.uint8)
+    pixels[:, 28:36] = 255
+    Image.fromarray(pixels).save(path)
+    return path
 
 
 @slow

@@ -83,7 +83,7 @@ def beam_pose(position: np.ndarray, direction: np.ndarray) -> np.ndarray:
 
 RAYS_PER_CALL = 262_144  # rays of whole poses cast together (about 50 MB of arrays), not one pose at a time
 MAX_RAYS = 100_000_000  # poses x rays of one experiment: about 2.5 min here (SECONDS_PER_RAY)
-SECONDS_PER_RAY = 1.5e-6  # measured on phantom-1 with camera columns (Intel Xeon, 2 cores): the estimate's rate
+SECONDS_PER_RAY = 1.5e-6  # the estimate's rate: phantom-1 with camera columns, AMD EPYC, 2 logical cores
 
 
 def run_phantom_experiment(anatomy: Anatomy, poses: TipPoses, params: PhantomParams = PhantomParams(),

@@ -13,30 +13,34 @@ from larynx_sim.sim.cli.options import print_json
 
 
 def _read_image(path: str):
-    """(h, w, 3) uint8 RGB of the photo at `path`: at most IMAGE_LIMIT bytes, and its size,
-    read from the header before anything is decoded, at most PIXEL_LIMIT pixels (a
-    decompression bomb is refused unopened)."""
+    """(h, w, 3) or (h, w) uint8 of the photo at `path`: at most IMAGE_LIMIT bytes, and its
+    size, read from the header before anything is decoded, at most PIXEL_LIMIT pixels (a
+    decompression bomb is refused unopened). Decoded by PIL, whose PNG reader says a fault
+    as an exception, where OpenCV's libpng printed its own warnings on stderr."""
     import io
 
-    import cv2
     from PIL import Image, UnidentifiedImageError
 
     data = read_bytes(path, "image", IMAGE_LIMIT)
     pil_limit, Image.MAX_IMAGE_PIXELS = Image.MAX_IMAGE_PIXELS, None  # PIL's own bomb check: ours is below
     try:
-        with Image.open(io.BytesIO(data)) as header:  # reads the header only
-            width, height = header.size
-    except (UnidentifiedImageError, OSError, ValueError):
-        raise InputFileError(f"image {path!r} cannot be read as an image (PNG, JPEG, TIFF, BMP, ...)") from None
+        with Image.open(io.BytesIO(data)) as image:  # reads the header only
+            width, height = image.size
+            if width * height > PIXEL_LIMIT:
+                raise ParameterError(f"image {path!r} is {width} x {height} px = {width * height / 1e6:.3g} "
+                                     f"megapixels: at most {PIXEL_LIMIT / 1e6:g} megapixels are allowed")
+            if image.mode.startswith("I;16") or image.mode in ("I", "F"):  # 16-bit or float grey: to 8 bits
+                grey = np.asarray(image, dtype=np.float64)
+                top = grey.max()
+                return (grey * (255.0 / top) if top > 0 else grey).astype(np.uint8)
+            return np.asarray(image.convert("RGB"))
+    except ParameterError:
+        raise
+    except (UnidentifiedImageError, OSError, ValueError, SyntaxError, EOFError) as exc:
+        raise InputFileError(f"image {path!r} cannot be read as an image (PNG, JPEG, TIFF, BMP, ...): "
+                             f"{' '.join(str(exc).split())[:120]}") from None
     finally:
         Image.MAX_IMAGE_PIXELS = pil_limit
-    if width * height > PIXEL_LIMIT:
-        raise ParameterError(f"image {path!r} is {width} x {height} px = {width * height / 1e6:.3g} megapixels: at "
-                             f"most {PIXEL_LIMIT / 1e6:g} megapixels are allowed")
-    image = cv2.imdecode(np.frombuffer(data, dtype=np.uint8), cv2.IMREAD_COLOR)
-    if image is None:
-        raise InputFileError(f"image {path!r} cannot be read as an image")
-    return image[:, :, ::-1]  # BGR -> RGB
 
 
 def cmd_measure_angle(args: argparse.Namespace) -> int:

@@ -181,7 +181,7 @@ def _render_scene(args: argparse.Namespace, design, calibration) -> int:
 
 # Render's work (issue 24): at most PLAY_LIMIT_S of trajectory played with physics and
 # MAX_FRAMES video frames; the estimate (STEP_S a physics step, FRAME_S plus PIXEL_S a
-# pixel per frame: phantom-1 on this machine, Intel Xeon, 2 cores, CPU GL) is said before
+# pixel per frame: phantom-1, AMD EPYC, 2 logical cores, CPU GL) is said before
 # a long run starts.
 PLAY_LIMIT_S = 600.0
 MAX_FRAMES = 36_000  # 20 min of video at 30 fps

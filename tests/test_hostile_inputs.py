@@ -498,6 +498,7 @@ def test_ctrl_c_during_the_hull_computation_ends_within_a_second(tmp_path):
         took = time.monotonic() - sent
     finally:
         process.kill()
+    print(f"Ctrl-C during CoACD: ended {took:.2f} s after the signal")
     assert code == 130 and took < 2.0, (code, took, process.stderr.read())
     assert not list((cache / "coacd").glob("*")) if (cache / "coacd").exists() else True
 
@@ -602,6 +603,7 @@ def test_20000_tip_poses_finish_within_their_stated_estimate(tmp_path, registrat
     took = time.perf_counter() - start
     assert result.returncode == 0, result.stderr
     stated = float(result.stderr.split("about ")[1].split(" s")[0])
+    print(f"20,000 tip poses x 1,000 rays: {took:.1f} s, stated about {stated:g} s")
     assert took <= 1.5 * stated + 15.0, (took, stated)
 
 

@@ -195,7 +195,7 @@ def _check_work(trajectory, played_s: float, frames: int | None, pixels: int) ->
         what = "--time-s" if frames is None else f"the video of {trajectory.name}"
         raise ParameterError(f"{what} {played_s:g} s is not allowed: render plays at most {PLAY_LIMIT_S:g} s of "
                              f"trajectory ({PLAY_LIMIT_S / 1e-3:,.0f} physics steps, about "
-                             f"{PLAY_LIMIT_S / 1e-3 * STEP_S / 60:.0f} min here)")
+                             f"{PLAY_LIMIT_S / 1e-3 * STEP_S:.0f} s here)")
     if frames is not None and frames > MAX_FRAMES:
         raise ParameterError(f"{frames} video frames are not allowed: at most {MAX_FRAMES} (a lower --fps or a "
                              "shorter trajectory)")

@@ -2,12 +2,11 @@
 inputs and faults found, in five kinds, each with the behaviour it must have now (one
 line on stderr naming the value and what is allowed, and exit code 2; or it works).
 
-Each test here failed on the commit before issue 24 (4decb25); tests/README-free note:
-/work/notes/issue-24.md lists what each case did then and does now. The default part
-takes well under a minute; LARYNX_SIM_SLOW_TESTS=1 adds the long ones (20,000 tip
-poses within their stated estimate, the exported scene's 12,000-step contact sweep on
-phantom-1 and two shared scans, and every numeric flag of every subcommand given NaN,
-infinity and 1e300).
+Each test here failed on the commit before issue 24 (4decb25); the README's "Bounded
+inputs" says which mechanism answers each kind. The default part takes under a minute;
+LARYNX_SIM_SLOW_TESTS=1 adds the long ones (20,000 tip poses within their stated
+estimate, the exported scene's 12,000-step contact sweep on phantom-1 and two shared
+scans, and every numeric flag of every subcommand given NaN, infinity and 1e300).
 """
 
 from __future__ import annotations

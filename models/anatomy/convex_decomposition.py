@@ -1,6 +1,8 @@
 """Convex collision hulls of a tissue wall by CoACD, cached on disk.
 
-CoACD gets the wall in millimetres; hulls come back in metres. The cache key is a
+CoACD gets the wall in millimetres; hulls come back in metres. It runs in a child
+process (`_in_child`) that Ctrl-C kills at once; the cache entry is written only after
+it answers. The cache key is a
 SHA-256 over the wall's digest, the parameters and CoACD's version; one .npz per key
 in ``cache_dir()/coacd/``, written atomically with a checksum of its contents and the
 key it came from (models.files.checked_npz), and only after the hulls compile in MuJoCo. An
@@ -20,16 +22,24 @@ import hashlib
 import importlib.metadata
 import json
 import math
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
 
 import numpy as np
 
 from larynx_sim.models.anatomy.surfaces import TriangleMesh
 from larynx_sim.models.anatomy.tissue_wall import boundary_edges
-from larynx_sim.models.errors import ParameterError
+from larynx_sim.models.errors import InternalError, ParameterError
 from larynx_sim.models.files.cache import cache_dir
 from larynx_sim.models.files.checked_npz import load_checked_npz, save_checked_npz
 
 CACHE_FORMAT = 2  # bump when the stored layout or the hull post-processing changes
+CHILD_POLL_S = 0.1  # how often the parent looks for CoACD's answer, and the child for its parent [s]
 _MIN_HULL_VOLUME = 1.0e-15  # hulls smaller than this are dropped [m^3] (1e-6 mm^3)
 
 
@@ -140,13 +150,74 @@ def convex_hull_mesh(points: np.ndarray) -> TriangleMesh | None:
     return TriangleMesh(vertices=vertices, faces=faces)
 
 
-def _run_coacd(wall: TriangleMesh, params: DecompositionParams) -> list[TriangleMesh]:
+def coacd_parts(vertices_mm: np.ndarray, faces: np.ndarray, params: dict) -> list[np.ndarray]:
+    """The vertices [mm] of each part CoACD cuts the mesh into (in this process)."""
     import coacd
 
     coacd.set_log_level("error")
-    mesh = coacd.Mesh(np.asarray(wall.vertices) * 1e3, np.asarray(wall.faces, dtype=np.int32))
-    parts = coacd.run_coacd(mesh, **asdict(params))
-    hulls = [convex_hull_mesh(np.asarray(v, dtype=np.float64) * 1e-3) for v, _ in parts]
+    parts = coacd.run_coacd(coacd.Mesh(vertices_mm, faces), **params)
+    return [np.asarray(v, dtype=np.float64) for v, _ in parts]
+
+
+def _child_main() -> None:
+    """The child process of `_in_child` (`python -c`): reads the wall and the parameters
+    from the .npz named by argv[1], writes the parts to the .npz named by argv[2]. Ctrl-C
+    is the parent's, which kills it; it ends with the parent, also after a SIGKILL that no
+    handler sees."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    parent = os.getppid()
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(CHILD_POLL_S)
+        os._exit(1)
+
+    threading.Thread(target=watch, daemon=True).start()
+    with np.load(sys.argv[1], allow_pickle=False) as data:
+        vertices_mm, faces, params = data["vertices"], data["faces"], json.loads(str(data["params"]))
+    parts = coacd_parts(vertices_mm, faces, params)
+    np.savez(sys.argv[2] + ".part.npz", count=np.array(len(parts)), **{f"part_{i}": v for i, v in enumerate(parts)})
+    os.replace(sys.argv[2] + ".part.npz", sys.argv[2])
+
+
+def _in_child(vertices_mm: np.ndarray, faces: np.ndarray, params: dict) -> list[np.ndarray]:
+    """`coacd_parts` in a child process, so that Ctrl-C ends it within CHILD_POLL_S
+    (CoACD's C++ loop never sees the signal: 52 s to end in this process) and nothing
+    half-done is kept: the cache entry is written by the caller, after it answers. The
+    child is a fresh interpreter (`python -c`, this process's import path), not a
+    multiprocessing one, so a script without a `__main__` guard is not run again."""
+    with tempfile.TemporaryDirectory(prefix="larynx-sim-coacd-") as folder:
+        given, answer = os.path.join(folder, "wall.npz"), os.path.join(folder, "parts.npz")
+        np.savez(given, vertices=vertices_mm, faces=faces, params=np.array(json.dumps(params)))
+        environment = {**os.environ, "PYTHONPATH": os.pathsep.join(p for p in sys.path if p)}
+        code = f"from {__name__} import _child_main; _child_main()"
+        child = subprocess.Popen([sys.executable, "-c", code, given, answer], env=environment,
+                                 stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+        try:
+            while True:
+                try:
+                    child.wait(timeout=CHILD_POLL_S)
+                    break
+                except subprocess.TimeoutExpired:
+                    continue
+        except BaseException:
+            child.kill()
+            child.wait()
+            raise
+        failure = child.stderr.read().decode("utf-8", "replace").strip().splitlines()
+        child.stderr.close()
+        if child.returncode != 0 or not os.path.exists(answer):
+            last = failure[-1] if failure else f"exit code {child.returncode}"
+            raise InternalError(f"CoACD failed on the tissue wall ({' '.join(last.split())[:300]})")
+        with np.load(answer, allow_pickle=False) as data:
+            return [data[f"part_{i}"] for i in range(int(data["count"]))]
+
+
+def _run_coacd(wall: TriangleMesh, params: DecompositionParams) -> list[TriangleMesh]:
+    vertices_mm = np.asarray(wall.vertices) * 1e3
+    faces = np.asarray(wall.faces, dtype=np.int32)
+    parts = _in_child(vertices_mm, faces, asdict(params))
+    hulls = [convex_hull_mesh(v * 1e-3) for v in parts]
     return [h for h in hulls if h is not None]
 
 

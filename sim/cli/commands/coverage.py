@@ -14,6 +14,8 @@ from larynx_sim.sim.cli.options import (
     add_design_option,
     add_fiber_option,
     add_output_folder_option,
+    announce_cost,
+    coverage_seconds,
     print_json,
     scene_description,
 )
@@ -35,7 +37,7 @@ def _coverage_jobs(args: argparse.Namespace):
     import dataclasses
     import math
 
-    from larynx_sim.models.run_limits import STUDY_RUNS
+    from larynx_sim.models.run_limits import STUDY_RUNS, check_workers
     from larynx_sim.models.sheath.design import LAB_DESIGN
     from larynx_sim.models.sheath.design_file import load_design
     from larynx_sim.sim.coverage.run import LIMITS, CoverageJob, CoverageParams
@@ -52,8 +54,8 @@ def _coverage_jobs(args: argparse.Namespace):
         raise LarynxSimError(f"--seeds {args.seeds} is not allowed: must be in [1, {LIMITS['seeds']}]")
     if args.seed + args.seeds > 2**32:
         raise LarynxSimError(f"--seed {args.seed} with --seeds {args.seeds} is not allowed: seeds must stay < 2^32")
-    if args.workers is not None and not 1 <= args.workers <= 256:
-        raise LarynxSimError(f"--workers {args.workers} is not allowed: must be in [1, 256]")
+    if args.workers is not None:
+        check_workers(args.workers)
     # The paper protocol models the prototype as the lab did (models.sheath.design.LAB_DESIGN).
     design = load_design(args.design, base=LAB_DESIGN if params.protocol == "paper" else None)
     calibration = None
@@ -88,6 +90,8 @@ def cmd_coverage(args: argparse.Namespace) -> int:
     out = check_output_folder(args.out or default_output())
     jobs, calibration = _coverage_jobs(args)
     workers = args.workers or min(len(jobs), os.cpu_count() or 1)
+    announce_cost("coverage", coverage_seconds(len(jobs), args.configs, args.rays, workers),
+                  f"{len(jobs)} runs of {args.configs} configurations x {args.rays} rays on {workers} worker(s)")
     bar = None
     if not args.quiet and sys.stderr.isatty():
         from tqdm import tqdm

@@ -4,19 +4,43 @@ from __future__ import annotations
 
 import argparse
 import math
-from pathlib import Path
+
+import numpy as np
 
 from larynx_sim.models.errors import InputFileError, ParameterError
+from larynx_sim.models.files.input_files import IMAGE_LIMIT, PIXEL_LIMIT, check_input_file, read_bytes
 from larynx_sim.sim.cli.options import print_json
 
 
 def _read_image(path: str):
-    import cv2
+    """(h, w, 3) or (h, w) uint8 of the photo at `path`: at most IMAGE_LIMIT bytes, and its
+    size, read from the header before anything is decoded, at most PIXEL_LIMIT pixels (a
+    decompression bomb is refused unopened). Decoded by PIL, whose PNG reader says a fault
+    as an exception, where OpenCV's libpng printed its own warnings on stderr."""
+    import io
 
-    image = cv2.imread(path, cv2.IMREAD_COLOR)
-    if image is None:
-        raise InputFileError(f"image {path!r} cannot be read as an image")
-    return image[:, :, ::-1]  # BGR -> RGB
+    from PIL import Image, UnidentifiedImageError
+
+    data = read_bytes(path, "image", IMAGE_LIMIT)
+    pil_limit, Image.MAX_IMAGE_PIXELS = Image.MAX_IMAGE_PIXELS, None  # PIL's own bomb check: ours is below
+    try:
+        with Image.open(io.BytesIO(data)) as image:  # reads the header only
+            width, height = image.size
+            if width * height > PIXEL_LIMIT:
+                raise ParameterError(f"image {path!r} is {width} x {height} px = {width * height / 1e6:.3g} "
+                                     f"megapixels: at most {PIXEL_LIMIT / 1e6:g} megapixels are allowed")
+            if image.mode.startswith("I;16") or image.mode in ("I", "F"):  # 16-bit or float grey: to 8 bits
+                grey = np.asarray(image, dtype=np.float64)
+                top = grey.max()
+                return (grey * (255.0 / top) if top > 0 else grey).astype(np.uint8)
+            return np.asarray(image.convert("RGB"))
+    except ParameterError:
+        raise
+    except (UnidentifiedImageError, OSError, ValueError, SyntaxError, EOFError) as exc:
+        raise InputFileError(f"image {path!r} cannot be read as an image (PNG, JPEG, TIFF, BMP, ...): "
+                             f"{' '.join(str(exc).split())[:120]}") from None
+    finally:
+        Image.MAX_IMAGE_PIXELS = pil_limit
 
 
 def cmd_measure_angle(args: argparse.Namespace) -> int:
@@ -27,9 +51,8 @@ def cmd_measure_angle(args: argparse.Namespace) -> int:
         raise ParameterError(f"--mm-per-px {args.mm_per_px:g} is not allowed: must be > 0")
     if args.fit_length_mm is not None and args.mm_per_px is None:
         raise ParameterError("--fit-length-mm needs --mm-per-px (the photos' scale)")
-    for path in args.images:  # a missing file fails before any work
-        if not Path(path).is_file():
-            raise InputFileError(f"image {path!r} does not exist")
+    for path in args.images:  # a missing file, a folder or one too large fails before any work
+        check_input_file(path, "image", IMAGE_LIMIT)
     measurements = []
     for path in args.images:
         try:

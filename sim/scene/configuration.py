@@ -260,7 +260,7 @@ class SceneConfigurator:
         for i, qpos in enumerate(self.qpos_many(q)):
             data.qpos[:] = qpos
             mujoco.mj_kinematics(self.model, data)
-            mujoco.mj_collision(self.model, data)
+            mujoco.mj_collision(self._contact_model, data)
             n = data.ncon
             if n and data.contact.dist[:n].min() < -depth:
                 counted = self.counted_contacts(data)

@@ -179,6 +179,12 @@ class RRT:
     def grow(self, n_configs: int, max_attempts: int | None = None) -> SampledConfigurations:
         """Grow until `n_configs` configurations are accepted in all (a LarynxSimError
         after `max_attempts` candidates in all, default 100 n_configs) and return them."""
+        self.extend(n_configs, max_attempts)
+        return self.samples(n_configs)
+
+    def extend(self, n_configs: int, max_attempts: int | None = None) -> None:
+        """`grow` without returning: the configurations are `q`, `tips` and `cameras`
+        up to `accepted`."""
         n_configs = int(n_configs)
         if n_configs < 1:
             raise ParameterError(f"n_configs = {n_configs} is not allowed: must be >= 1")
@@ -191,7 +197,6 @@ class RRT:
                                      f"{max_attempts}): {self.accepted} of {n_configs} configurations accepted; "
                                      f"rejections: {counts}")
             self._block(n_configs, max_attempts)
-        return self.samples(n_configs)
 
     def samples(self, n: int | None = None) -> SampledConfigurations:
         """The first `n` accepted configurations (default all), as copies."""

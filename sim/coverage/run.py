@@ -24,6 +24,7 @@ job's description (hulls and tissue volume from the disk cache), so any
 
 from __future__ import annotations
 
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field, replace
 import math
 import time
@@ -41,6 +42,7 @@ from larynx_sim.sim.scene.rays import BACKENDS, make_ray_engine
 
 CAMERA_CHECKS = ("rays", "render")  # occlusion rays; depth renders (slower, for validation)
 FIRST_STAGE = 5_000  # configurations of a converging run's first stage; it doubles from there
+LASER_STEP = 1_024  # configurations sampled between hand-overs to the laser thread
 PROTOCOLS = ("paper", "strict")
 
 
@@ -227,6 +229,7 @@ class CoverageGrowth:
             from larynx_sim.sim.coverage.depth_check import DepthCameraCheck
 
             self._check = DepthCameraCheck(scored, np.zeros((0, 4, 4)), endoscope)
+        self._sent = 0  # configurations handed to the laser pass
         self.laser = LaserPass(make_ray_engine(scored, params.backend), params.rays, self.cone / 2.0,
                                params.laser_range, endoscope,
                                np.random.default_rng(np.random.SeedSequence([params.seed, 1])),
@@ -244,20 +247,45 @@ class CoverageGrowth:
             self._check.close()
             self._check = None
 
+    def _sample_and_cast(self, configs: int) -> None:
+        """Grow the tree to `configs` in steps of LASER_STEP configurations and cast each
+        step's laser rays on a second thread while the tree grows on (Embree and numpy
+        release the GIL): the rays are the same in any steps (the prefix property), only
+        earlier. With a depth-render camera check, whose GL context belongs to this
+        thread, the rays are cast here after each step."""
+        budget = 100 * configs  # the one-step run's: growing in steps gives up where it would
+        start, sampling = time.perf_counter(), 0.0
+        laser = ThreadPoolExecutor(max_workers=1, thread_name_prefix="laser")
+        try:
+            cast = []
+            while self.rrt.accepted < configs:
+                t = time.perf_counter()
+                self.rrt.extend(min(configs, self.rrt.accepted + LASER_STEP), budget)
+                sampling += time.perf_counter() - t
+                new = slice(self._sent, self.rrt.accepted)
+                tips, cameras = self.rrt.tips[new].copy(), self.rrt.cameras[new].copy()
+                self._sent = self.rrt.accepted
+                if self._check is None:
+                    cast.append(laser.submit(self.laser.cast, tips, cameras))
+                else:
+                    self._check.camera_poses = self.rrt.cameras[:self.rrt.accepted].copy()
+                    self.laser.cast(tips, cameras)
+            for done in cast:
+                done.result()
+        finally:  # an interrupt or a failure does not wait for the steps still queued
+            laser.shutdown(wait=True, cancel_futures=True)
+        self.timings["sampling_s"] += sampling
+        self.timings["rays_s"] += time.perf_counter() - start - sampling  # the laser's time not overlapped
+
     def grow(self, configs: int, checkpoints: tuple[int, ...] = ()) -> CoverageRun:
         """The run of `configs` configurations (>= those grown so far), with the areas of
         its first n configurations for each n of `checkpoints`."""
         if configs < self.laser.configs:
             raise ParameterError(f"a run cannot shrink: {configs} configurations after {self.laser.configs}")
         params = self.job.params
+        self._sample_and_cast(configs)
         start = time.perf_counter()
-        samples = self.rrt.grow(configs)
-        self.timings["sampling_s"] += time.perf_counter() - start
-        start = time.perf_counter()
-        new = slice(self.laser.configs, configs)
-        if self._check is not None:
-            self._check.camera_poses = samples.camera_poses
-        self.laser.cast(samples.tip_poses[new], samples.camera_poses[new])
+        samples = self.rrt.samples(configs)
         stage = self.laser.result()
         seen = _camera_pass(self.built, stage.hits > 0, samples.camera_poses, params)
         # The first n configurations of this run are those a run of n would sample, and the

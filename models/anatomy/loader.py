@@ -27,7 +27,8 @@ from larynx_sim.models.errors import InputFileError, ParameterError
 TOML_NAME = "anatomy.toml"
 TISSUE_NAME = "tissue.stl"
 SCORED_NAME = "tissue_cropped.stl"
-TOML_KEYS = ("units", "entry_point", "tip_base", "initial_configuration", "fiducials")
+TOML_KEYS = ("units", "entry_point", "tip_base", "initial_configuration", "fiducials",
+             "source", "airway", "placement")  # the last three: tables of `import-ct` and `place`
 ENTRY_MARGIN = 5.0e-3  # how far outside the tissue's bounding box the entry may lie [m]
 _POSE_HINT = "pass --entry-mm X,Y,Z --toward-mm X,Y,Z"
 

@@ -29,7 +29,7 @@ EXIT_INTERNAL, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 1, 2, 130
 DEBUG_HELP = "on a failure, also print the Python traceback (for a bug report)"
 # the core four first, then the others by name
 COMMANDS = ("kinematics", "build", "bench", "coverage", "actuate", "calibrate", "measure_angle", "optimize",
-            "phantom", "reach", "register", "render", "report", "sweep", "teleop")
+            "phantom", "reach", "register", "render", "report", "sweep", "teleop", "import_ct", "place")
 
 
 class OneLineParser(argparse.ArgumentParser):

@@ -33,8 +33,9 @@ class SceneDescription:
     """Everything needed to rebuild a scene: anatomy (id, folder or mesh file), its
     units and entry pose for bare meshes (mm), the instrument (models.endoscope.instrument_choice:
     "steerable", "traditional" or "angled:DEG", the traditional body), designs, the
-    decomposition parameters, and how far the tendon axis of q reaches
-    (sim.scene.configuration.TENDON_RANGES)."""
+    decomposition parameters, how far the tendon axis of q reaches
+    (sim.scene.configuration.TENDON_RANGES), and a start configuration q [SI] that
+    replaces the anatomy's initial_configuration (None: the anatomy's; `place` tries poses)."""
 
     anatomy: str = "phantom-1"
     instrument: str = "steerable"
@@ -45,6 +46,7 @@ class SceneDescription:
     endoscope: EndoscopeDesign = field(default_factory=EndoscopeDesign)
     decomposition: DecompositionParams = field(default_factory=DecompositionParams)
     tendon_range: str = "closure"
+    initial_configuration: tuple[float, ...] | None = None
 
     def __post_init__(self) -> None:
         # The canonical instrument name ("angled:30" for "Angled:30.0"); a bad one is refused here.
@@ -79,8 +81,11 @@ def _anatomy(anatomy: str, units, entry_mm, toward_mm) -> Anatomy:
 
 
 def load_scene_anatomy(description: SceneDescription) -> Anatomy:
-    """The description's anatomy (loaded once per process)."""
-    return _anatomy(description.anatomy, description.units, description.entry_mm, description.toward_mm)
+    """The description's anatomy (loaded once per process), with the description's start."""
+    anatomy = _anatomy(description.anatomy, description.units, description.entry_mm, description.toward_mm)
+    if description.initial_configuration is None:
+        return anatomy
+    return replace(anatomy, start_configuration=np.asarray(description.initial_configuration, dtype=float))
 
 
 _WALLS: dict[tuple[str, bytes], TriangleMesh] = {}

@@ -1,0 +1,426 @@
+"""Automatic endoscope placement: an entry point, an axis, a roll and a curvature of the
+bending section at the start, for an anatomy.
+
+The search, in three rounds:
+1. Geometry (no simulation). The tip face at heights above the glottis along the
+   centerline (`heights`, within the clinical envelope `above_mm`), moved off the
+   centerline within the section (0 and 2 mm, six directions); its direction along the
+   centerline there or tilted from it up to `max_tilt_deg` (eight directions per tilt);
+   the bending section straight or curved (20 and 40 1/m, eight directions), so the
+   scope can follow a curved airway as a flexible scope does (sim.planning.clearance
+   turns the tip into the base, the entry point, the axis and the roll). Kept where the
+   scope, from its base to its tip face, clears the tissue surface by `margin_mm`
+   beyond its radius, the instrument's 3 mm out of the channel too (1.8 mm from the
+   axis), and where the glottis (a point in the air of its section) lies in the
+   camera's 85 deg cone within 50 mm, unoccluded
+   (sim.scene.rays.visible_from). Distances: a grid's lower bound first, then exact.
+2. Cheap estimates: the steerable fiber's paper-protocol coverage (sim.coverage, the
+   same run as `coverage`, with `estimate_configs` x `estimate_rays`) of the clearest
+   pose at every height, straight and tilted; then the best `finalists` again with
+   twice the configurations and another seed. A start that the protocol refuses (its
+   hulls or the lab's surface points in the tissue) is dropped.
+3. One full run (10,000 x 1,000) of the best to confirm it, and its start's deepest
+   contact with the tissue hulls (sim.scene.configuration.penetration).
+
+The envelope's angle is the tip's (the camera's view) from the centerline. Same
+anatomy and parameters, same pose and numbers (seeded runs).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+import math
+import time
+
+import numpy as np
+
+from larynx_sim.models.anatomy.airway_axis import AirwayAxis
+from larynx_sim.models.anatomy.surface_distance import SurfaceDistance
+from larynx_sim.models.anatomy.surfaces import Anatomy
+from larynx_sim.models.endoscope.endoscope_kinematics import EndoscopeKinematics, base_pose
+from larynx_sim.models.endoscope.endoscope_spec import EndoscopeDesign
+from larynx_sim.models.errors import LarynxSimError, ParameterError
+from larynx_sim.sim.coverage.run import CoverageJob, CoverageParams
+from larynx_sim.sim.planning.clearance import DistanceGrid, StartBodies, bodies_from_tips, select
+from larynx_sim.sim.scene.builder import SceneDescription
+from larynx_sim.sim.scene.rays import EmbreeRayEngine, visible_from
+
+INSTRUMENT_OUT = 3.5e-3  # [m] of instrument ahead of the tip face at the start (3 mm, and a margin)
+INSTRUMENT_RADIUS = 1.8e-3  # [m] from the scope axis: channel 1.25 mm off axis, instrument 0.55 mm
+OFFSETS_MM, OFFSET_DIRECTIONS = (0.0, 2.0), 6
+TILT_DIRECTIONS = 8
+BEND_CURVATURES, BEND_DIRECTIONS = (20.0, 40.0), 8  # [1/m]: radii of 50 and 25 mm (the scope's tightest)
+TILTS_DEG = (10.0, 20.0, 30.0, 45.0, 60.0)
+GRID_STEP_MM = 5.0
+EXACT_PER_ROUND = 300  # poses of a round measured exactly (the grid's most promising)
+REFINE_ROUNDS, REFINE_SAMPLES, ELITE = 3, 3000, 30
+LOST_VIEW = 2.0e-3  # [m] off the score of a pose whose camera does not see the glottis
+
+
+@dataclass(frozen=True)
+class PlacementParams:
+    """The search's limits and effort: clearance beyond the scope's radius [mm], the
+    tip's height above the glottis along the centerline [mm], the largest angle of
+    the axis from the centerline [deg], heights tried, the cheap estimate's size and
+    seed, finalists, rolls of the finalists [deg], the confirming run's size, workers."""
+
+    margin_mm: float = 0.5
+    above_mm: tuple[float, float] = (10.0, 40.0)
+    max_tilt_deg: float = 30.0
+    heights: int = 7
+    estimate_configs: int = 1_000
+    estimate_rays: int = 100
+    finalists: int = 3
+    confirm_configs: int = 10_000
+    confirm_rays: int = 1_000
+    seed: int = 0
+    workers: int = 2
+
+    def __post_init__(self) -> None:
+        lo, hi = self.above_mm
+        if not (math.isfinite(self.margin_mm) and 0.0 <= self.margin_mm <= 5.0):
+            raise ParameterError(f"--margin-mm {self.margin_mm!r} is not allowed: must be in [0, 5] mm")
+        if not (math.isfinite(lo) and math.isfinite(hi) and 0.0 <= lo <= hi <= 100.0):
+            raise ParameterError(f"--above-glottis-mm {lo:g},{hi:g} is not allowed: need 0 <= MIN <= MAX <= 100 mm")
+        if not (math.isfinite(self.max_tilt_deg) and 0.0 <= self.max_tilt_deg <= 60.0):
+            raise ParameterError(f"--max-tilt-deg {self.max_tilt_deg!r} is not allowed: must be in [0, 60] deg")
+        if not 1 <= self.workers <= 64:
+            raise ParameterError(f"--workers {self.workers!r} is not allowed: must be in [1, 64]")
+        CoverageParams(configs=self.estimate_configs, rays=self.estimate_rays, seed=self.seed)  # checks them
+        CoverageParams(configs=self.confirm_configs, rays=self.confirm_rays, seed=self.seed)
+
+
+@dataclass(frozen=True)
+class Pose:
+    """An endoscope start: entry point [m], unit axis into the airway, roll [rad],
+    curvature of the bending section [1/m]; the tip face's height above the glottis
+    [m], the tip's angle from the centerline [rad], the clearance beyond the scope's
+    radius [m] and the glottis's angle from the camera axis [rad]."""
+
+    entry: np.ndarray
+    axis: np.ndarray
+    roll: float
+    curvature: float
+    height: float
+    tilt: float
+    clearance: float
+    glottis_angle: float
+
+    @property
+    def toward(self) -> np.ndarray:
+        """A point 10 mm ahead on the axis [m] (anatomy.toml's tip_base)."""
+        return self.entry + 10e-3 * self.axis
+
+    @property
+    def start(self) -> tuple[float, ...]:
+        """The start configuration q [SI]: the curvature and the roll, all else zero."""
+        return (float(self.curvature), float(self.roll), 0.0, 0.0, 0.0, 0.0)
+
+
+@dataclass
+class Estimate:
+    """A pose's cheap (or confirming) steerable paper coverage [cm2], or why it failed."""
+
+    pose: Pose
+    configs: int
+    seed: int
+    area_cm2: float | None
+    error: str | None = None
+
+
+@dataclass
+class PlacementResult:
+    pose: Pose
+    confirmed_cm2: float
+    penetration: float
+    estimates: list[Estimate] = field(default_factory=list)
+    feasible: int = 0
+    candidates: int = 0
+    timings: dict = field(default_factory=dict)
+
+
+def _tip_offset(design: EndoscopeDesign) -> float:
+    """How far the tip face sits behind the entry point at zero advance [m] (4.46 mm)."""
+    return design.base_offset - design.bending_length - design.tip_length
+
+
+def _perpendicular(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    helper = np.eye(3)[int(np.argmin(np.abs(v)))]
+    a = np.cross(v, helper)
+    a /= np.linalg.norm(a)
+    return a, np.cross(v, a)
+
+
+class PoseGeometry:
+    """The geometric tests of round 1 on one anatomy."""
+
+    def __init__(self, anatomy: Anatomy, axis: AirwayAxis, design: EndoscopeDesign = EndoscopeDesign()):
+        self.anatomy, self.axis, self.design = anatomy, axis, design
+        self.distance = SurfaceDistance(anatomy.tissue)
+        self.grid = DistanceGrid(anatomy.tissue)
+        self.rays = EmbreeRayEngine(anatomy.tissue)
+        self._ahead = np.arange(0.5e-3, INSTRUMENT_OUT + 1e-9, 0.5e-3)
+
+    def _points(self, bodies: StartBodies) -> tuple[np.ndarray, np.ndarray]:
+        """Backbone points (n, S, 3) and the instrument's ahead of the tip (n, A, 3)."""
+        tip = bodies.tip
+        ahead = tip[:, None, :3, 3] + self._ahead[None, :, None] * tip[:, None, :3, 2]
+        return bodies.backbone, ahead
+
+    def clearances(self, bodies: StartBodies, exact: bool, cap: float) -> np.ndarray:
+        """(n,) clearance beyond the scope's (and instrument's) radius [m]: a lower bound
+        from the grid, or exact up to `cap`."""
+        body, ahead = self._points(bodies)
+        d_body, d_ahead = self.grid.lower_bound(body.reshape(-1, 3)), self.grid.lower_bound(ahead.reshape(-1, 3))
+        if exact:  # only where the grid's bound leaves the answer open
+            for d, points, radius in ((d_body, body, self.design.radius), (d_ahead, ahead, INSTRUMENT_RADIUS)):
+                near = np.flatnonzero(d < cap + radius)
+                d[near] = self.distance.distances(points.reshape(-1, 3)[near], cap + radius)
+        d_body = d_body.reshape(len(body), -1) - self.design.radius
+        d_ahead = d_ahead.reshape(len(body), -1) - INSTRUMENT_RADIUS
+        return np.minimum(np.minimum(d_body.min(axis=1), d_ahead.min(axis=1)), cap)
+
+    def views(self, bodies: StartBodies) -> tuple[np.ndarray, np.ndarray]:
+        """(n,) whether each start's camera sees the glottis (cone, range, no wall
+        between: the target is in the air, so this also keeps the camera in the airway)
+        and the glottis's angle from its axis [rad]. The camera sits on the tip face's
+        -y side (models.endoscope.endoscope_spec)."""
+        tip = bodies.tip
+        offset = np.asarray(self.design.camera_position_on_tip_face, dtype=float)
+        position = tip[:, :3, 3] + np.einsum("nij,j->ni", tip[:, :3, :3], offset)
+        view = tip[:, :3, 2]
+        target = self.axis.glottis_point
+        v = target - position
+        angle = np.arccos(np.clip(np.einsum("ij,ij->i", v, view) / np.maximum(np.linalg.norm(v, axis=1), 1e-12),
+                                  -1.0, 1.0))
+        seen = visible_from(self.rays, position, np.repeat(target[None], len(tip), 0), np.full(len(tip), -1), view,
+                            self.design.camera_fov, 0.0, self.design.camera_far)
+        return seen, angle
+
+    def camera(self, pose: Pose) -> np.ndarray:
+        """4x4 camera pose at the start (the pose's curvature and roll, zero advance)."""
+        kinematics = EndoscopeKinematics(base_pose(pose.entry, pose.toward, self.design), self.design)
+        return kinematics.camera(kinematics.tip(np.array([pose.start])))[0]
+
+    def glottis_view(self, pose: Pose) -> tuple[bool, float]:
+        """Whether the camera sees the glottis (cone, range, no wall between) and its
+        angle from the camera axis [rad]."""
+        camera = self.camera(pose)
+        position, view = camera[:3, 3], camera[:3, 2]
+        target = self.axis.glottis_point
+        v = target - position
+        angle = float(np.arccos(np.clip(v @ view / max(np.linalg.norm(v), 1e-12), -1.0, 1.0)))
+        seen = visible_from(self.rays, position, target[None], np.array([-1]), view, self.design.camera_fov, 0.0,
+                            self.design.camera_far)
+        return bool(seen[0]), angle
+
+    def _stations(self, params: PlacementParams) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Heights every millimetre of the envelope, the centerline's points there, its
+        direction and two unit normals."""
+        lo, hi = params.above_mm
+        heights = np.arange(lo, hi + 1e-9, 1.0) * 1e-3
+        centres, ups = zip(*(self.axis.station_at(float(h)) for h in heights))
+        normals = [_perpendicular(u) for u in ups]
+        return heights, np.array(centres), np.array(ups), np.array([n[0] for n in normals]), \
+            np.array([n[1] for n in normals])
+
+    def _bodies(self, x: np.ndarray, stations) -> StartBodies:
+        """The starts of parameter rows x = (station, tip offset a, b [m], tilt a, b
+        [tan], bend a, b [1/m]) (module doc)."""
+        _, centres, ups, e1, e2 = stations
+        i = x[:, 0].astype(int)
+        tips = centres[i] + x[:, 1:2] * e1[i] + x[:, 2:3] * e2[i]
+        dirs = -ups[i] + x[:, 3:4] * e1[i] + x[:, 4:5] * e2[i]
+        kappa = np.hypot(x[:, 5], x[:, 6])
+        toward = np.where((kappa > 1e-9)[:, None], x[:, 5:6] * e1[i] + x[:, 6:7] * e2[i], e1[i])
+        return bodies_from_tips(tips, dirs, toward, kappa, self.design)
+
+    def _grid(self, stations, params: PlacementParams) -> np.ndarray:
+        """Parameter rows of round 1's grid: every GRID_STEP_MM of height, the tip on the
+        centerline or off it, straight or tilted, the bending section straight or curved."""
+        heights = stations[0]
+        rows = np.flatnonzero(np.isclose(np.mod(heights * 1e3 - heights[0] * 1e3 + 1e-6, GRID_STEP_MM), 0.0,
+                                         atol=1e-3))
+        offsets = [(0.0, 0.0)] + [(r * 1e-3 * math.cos(p), r * 1e-3 * math.sin(p)) for r in OFFSETS_MM[1:]
+                                  for p in 2 * np.pi * np.arange(OFFSET_DIRECTIONS) / OFFSET_DIRECTIONS]
+        tilts = [(0.0, 0.0)] + [(math.tan(t) * math.cos(p), math.tan(t) * math.sin(p))
+                                for t in np.radians(TILTS_DEG) if t <= math.radians(params.max_tilt_deg) + 1e-9
+                                for p in 2 * np.pi * np.arange(TILT_DIRECTIONS) / TILT_DIRECTIONS]
+        bends = [(0.0, 0.0)] + [(k * math.cos(p), k * math.sin(p)) for k in BEND_CURVATURES
+                                for p in 2 * np.pi * np.arange(BEND_DIRECTIONS) / BEND_DIRECTIONS]
+        grid = np.array([(r, *o, *t, *b) for r in rows for o in offsets for t in tilts for b in bends], dtype=float)
+        return grid
+
+    def _clip(self, x: np.ndarray, stations, params: PlacementParams) -> np.ndarray:
+        x = x.copy()
+        x[:, 0] = np.clip(np.rint(x[:, 0]), 0, len(stations[0]) - 1)
+        tilt = np.hypot(x[:, 3], x[:, 4])
+        limit = math.tan(math.radians(params.max_tilt_deg))
+        x[:, 3:5] *= np.where(tilt > limit, limit / np.maximum(tilt, 1e-12), 1.0)[:, None]
+        kappa = np.hypot(x[:, 5], x[:, 6])
+        most = self.design.max_curvature
+        x[:, 5:7] *= np.where(kappa > most, most / np.maximum(kappa, 1e-12), 1.0)[:, None]
+        return x
+
+    def _assess(self, x: np.ndarray, stations, params: PlacementParams):
+        """Scores of the rows (exact clearance [m], less LOST_VIEW where the glottis is out of
+        view or the tip beyond a wall; -inf unmeasured) and the passing poses."""
+        margin = params.margin_mm * 1e-3
+        cap = margin + 1e-3
+        bodies = self._bodies(x, stations)
+        bound = self.clearances(bodies, exact=False, cap=cap)
+        order = np.argsort(-bound, kind="stable")[:EXACT_PER_ROUND]
+        score = np.full(len(x), -np.inf)
+        passed = []
+        if len(order) == 0:
+            return score, passed, float(bound.max(initial=-np.inf))
+        sub = select(bodies, order)
+        clear = self.clearances(sub, exact=True, cap=cap)
+        seen, angle = self.views(sub)
+        i = x[order, 0].astype(int)
+        score[order] = clear - np.where(seen, 0.0, LOST_VIEW)
+        for j in np.flatnonzero(seen & (clear >= margin)):
+            passed.append(Pose(entry=sub.entry[j], axis=sub.axis[j], roll=float(sub.roll[j]),
+                               curvature=float(sub.curvature[j]), height=float(stations[0][i[j]]),
+                               tilt=math.atan(math.hypot(x[order[j], 3], x[order[j], 4])), clearance=float(clear[j]),
+                               glottis_angle=float(angle[j])))
+        return score, passed, float(clear.max())
+
+    def candidates(self, params: PlacementParams, seed: int = 0) -> tuple[list[Pose], float, int]:
+        """The poses that pass (module doc): round 1's grid, then REFINE_ROUNDS rounds of
+        samples around the best so far (the cross-entropy method), each shrinking; the best
+        clearance of any pose measured [m] (for the message when none passes); how many
+        were tried."""
+        rng = np.random.default_rng(seed)
+        stations = self._stations(params)
+        x = self._grid(stations, params)
+        score, passed, best = self._assess(x, stations, params)
+        tried, pool_x, pool_s = len(x), x, score
+        sigma = np.array([2.0, 1.0e-3, 1.0e-3, 0.08, 0.08, 8.0, 8.0])
+        for _ in range(REFINE_ROUNDS):
+            elite = pool_x[np.argsort(-pool_s, kind="stable")[:ELITE]]
+            x = np.repeat(elite, REFINE_SAMPLES // len(elite), axis=0)
+            x = self._clip(x + rng.normal(size=x.shape) * sigma, stations, params)
+            score, found, top = self._assess(x, stations, params)
+            passed += found
+            best, tried = max(best, top), tried + len(x)
+            pool_x, pool_s = np.concatenate([pool_x, x]), np.concatenate([pool_s, score])
+            sigma = sigma * 0.6
+        return passed, best, tried
+
+
+def shortlist(poses: list[Pose], bucket: float = 5e-3) -> list[Pose]:
+    """Per `bucket` [m] of height: the clearest pose, and the clearest tilted one (>= 15 deg)."""
+    out = []
+    for key in sorted({int(p.height // bucket) for p in poses}):
+        here = [p for p in poses if int(p.height // bucket) == key]
+        picks = [max(here, key=lambda p: (p.clearance, -p.tilt))]
+        tilted = [p for p in here if p.tilt >= math.radians(15.0)]
+        if tilted:
+            picks.append(max(tilted, key=lambda p: (p.clearance, -p.glottis_angle)))
+        out += [p for i, p in enumerate(picks) if all(p is not q for q in picks[:i])]
+    return out
+
+
+def pose_job(anatomy_spec: str, pose: Pose, configs: int, rays: int, seed: int) -> CoverageJob:
+    """The steerable paper-protocol coverage job of `anatomy_spec` (a folder) at `pose`."""
+    description = SceneDescription(anatomy=anatomy_spec, instrument="steerable",
+                                   entry_mm=tuple(float(x) for x in pose.entry * 1e3),
+                                   toward_mm=tuple(float(x) for x in pose.toward * 1e3),
+                                   initial_configuration=pose.start)
+    return CoverageJob(description, CoverageParams(protocol="paper", configs=configs, rays=rays, seed=seed))
+
+
+def covered_area_cm2(job: CoverageJob) -> tuple[float | None, str | None]:
+    """Run `job` (in a worker): its paper coverage [cm2], or None and why the start was refused."""
+    from larynx_sim.sim.coverage.run import run_coverage
+    from larynx_sim.sim.scene.builder import load_scene_anatomy
+
+    try:
+        run = run_coverage(job)
+    except LarynxSimError as exc:  # the start refused, or too few valid configurations around it
+        return None, " ".join(str(exc).split())
+    anatomy = load_scene_anatomy(job.description)
+    return float(anatomy.scored.face_areas[run.covered].sum() * 1e4), None
+
+
+def _estimate_all(anatomy_spec: str, poses: list[Pose], configs: int, rays: int, seed: int, workers: int,
+                  progress=None) -> list[Estimate]:
+    from larynx_sim.sim.coverage.batch import process_pool, stop_pool, warm_hull_cache
+
+    jobs = [pose_job(anatomy_spec, p, configs, rays, seed) for p in poses]
+    warm_hull_cache(jobs[:1])
+    if workers <= 1 or len(jobs) == 1:
+        results = []
+        for job in jobs:
+            results.append(covered_area_cm2(job))
+            if progress:
+                progress(1)
+    else:
+        executor = process_pool(min(workers, len(jobs)))
+        try:
+            futures = [executor.submit(covered_area_cm2, job) for job in jobs]
+            results = []
+            for future in futures:
+                results.append(future.result())
+                if progress:
+                    progress(1)
+        except BaseException:
+            stop_pool(executor)
+            raise
+        executor.shutdown()
+    return [Estimate(pose=p, configs=configs, seed=seed, area_cm2=a, error=e) for p, (a, e) in zip(poses, results)]
+
+
+def start_penetration(anatomy_spec: str, pose: Pose) -> float:
+    """Deepest contact of the start's scope and instrument with the tissue hulls [m]
+    (builder refuses a start deeper than HULL_TOLERANCE)."""
+    from larynx_sim.sim.scene.builder import build
+
+    built = build(pose_job(anatomy_spec, pose, 1, 1, 0).description)
+    return built.configurator.penetration(built.new_data(), built.start_configuration)
+
+
+def place_endoscope(anatomy_spec: str, anatomy: Anatomy, axis: AirwayAxis, params: PlacementParams = PlacementParams(),
+                    design: EndoscopeDesign = EndoscopeDesign(), progress=None) -> PlacementResult:
+    """The search (module doc) on the anatomy folder `anatomy_spec` (loaded: `anatomy`,
+    its airway `axis`). ParameterError naming the tightest clearance where no pose is clean."""
+    timings = {}
+    start = time.perf_counter()
+    geometry = PoseGeometry(anatomy, axis, design)
+    poses, best, tried = geometry.candidates(params, params.seed)
+    timings["geometry_s"] = time.perf_counter() - start
+    if not poses:
+        raise ParameterError(
+            f"anatomy {anatomy.name}: no endoscope pose is clean with the glottis in view: of {tried} poses "
+            f"{params.above_mm[0]:g}-{params.above_mm[1]:g} mm above the glottis within {params.max_tilt_deg:g} deg "
+            f"of the centerline, the tightest clearance found is {best * 1e3:.2f} mm beyond the scope's radius "
+            f"(--margin-mm {params.margin_mm:g} asks for {params.margin_mm:g})")
+    start = time.perf_counter()
+    first = shortlist(poses)
+    estimates = _estimate_all(anatomy_spec, first, params.estimate_configs, params.estimate_rays, params.seed,
+                              params.workers, progress)
+    ranked = sorted([e for e in estimates if e.area_cm2 is not None], key=lambda e: -e.area_cm2)
+    finals = [e.pose for e in ranked[:params.finalists]]
+    second = _estimate_all(anatomy_spec, finals, 2 * params.estimate_configs, params.estimate_rays, params.seed + 1,
+                           params.workers, progress)
+    estimates += second
+    timings["estimates_s"] = time.perf_counter() - start
+    order = sorted([e for e in second if e.area_cm2 is not None], key=lambda e: -e.area_cm2) or ranked
+    if not order:
+        raise ParameterError(f"anatomy {anatomy.name}: every one of the {len(estimates)} poses tried was refused at "
+                             f"its start: {estimates[0].error}")
+    start = time.perf_counter()
+    for choice in order:
+        confirm = _estimate_all(anatomy_spec, [choice.pose], params.confirm_configs, params.confirm_rays,
+                                params.seed, 1, progress)[0]
+        estimates.append(confirm)
+        if confirm.area_cm2 is not None:
+            break
+    else:
+        raise ParameterError(f"anatomy {anatomy.name}: no pose tried passed the full run's start check: "
+                             f"{estimates[-1].error}")
+    penetration = start_penetration(anatomy_spec, choice.pose)
+    timings["confirm_s"] = time.perf_counter() - start
+    return PlacementResult(pose=choice.pose, confirmed_cm2=confirm.area_cm2, penetration=penetration,
+                           estimates=estimates, feasible=len(poses), candidates=tried, timings=timings)

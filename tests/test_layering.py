@@ -27,7 +27,7 @@ PACKAGES = {
     "models": 0,  # the foundation modules: errors, units, se3, mjcf_defaults, run_limits
     "models.files": 1,
     "models.anatomy": 2, "models.endoscope": 2,
-    "models.sheath": 3, "models.planning": 3,
+    "models.sheath": 3, "models.planning": 3, "models.ct": 3,
     "models.scene": 4, "models.study": 4,  # top-level modules that compose the packages
     "analysis": 5,
     "analysis.report": 6,

@@ -348,6 +348,8 @@ def _estimate_all(anatomy_spec: str, poses: list[Pose], configs: int, rays: int,
                   progress=None) -> list[Estimate]:
     from larynx_sim.sim.coverage.batch import process_pool, stop_pool, warm_hull_cache
 
+    if not poses:
+        return []
     jobs = [pose_job(anatomy_spec, p, configs, rays, seed) for p in poses]
     warm_hull_cache(jobs[:1])
     if workers <= 1 or len(jobs) == 1:
@@ -408,8 +410,9 @@ def place_endoscope(anatomy_spec: str, anatomy: Anatomy, axis: AirwayAxis, param
     timings["estimates_s"] = time.perf_counter() - start
     order = sorted([e for e in second if e.area_cm2 is not None], key=lambda e: -e.area_cm2) or ranked
     if not order:
-        raise ParameterError(f"anatomy {anatomy.name}: every one of the {len(estimates)} poses tried was refused at "
-                             f"its start: {estimates[0].error}")
+        raise ParameterError(f"anatomy {anatomy.name}: none of the {len(estimates)} clean poses tried passed the "
+                             f"coverage protocol's own start check (its tissue hulls and surface points); the first: "
+                             f"{estimates[0].error}")
     start = time.perf_counter()
     for choice in order:
         confirm = _estimate_all(anatomy_spec, [choice.pose], params.confirm_configs, params.confirm_rays,

@@ -21,9 +21,10 @@ from larynx_sim.models.anatomy.surfaces import TriangleMesh, closest_points_on_t
 _K_START, _PAIRS = 8, 1_000_000  # first k; point-face pairs per batch
 
 
-def _proxies(tri: np.ndarray, r0: float) -> tuple[np.ndarray, np.ndarray]:
+def subdivision_points(tri: np.ndarray, r0: float) -> tuple[np.ndarray, np.ndarray]:
     """Centroids of the sub-triangles of an m x m barycentric split of every face (m
-    from its longest edge) and the face each belongs to."""
+    from its longest edge, so no sub-edge is longer than r0: every point of the surface
+    lies within r0 of one) and the face each belongs to."""
     edges = np.linalg.norm(tri - np.roll(tri, 1, axis=1), axis=2).max(axis=1)
     m = np.maximum(1, np.ceil(edges / r0).astype(np.int64))
     points, owners = [tri.mean(axis=1)[m == 1]], [np.flatnonzero(m == 1)]
@@ -50,7 +51,7 @@ class SurfaceDistance:
         self.triangles = np.asarray(mesh.vertices, dtype=np.float64)[np.asarray(mesh.faces)]
         longest = np.linalg.norm(self.triangles - np.roll(self.triangles, 1, axis=1), axis=2).max(axis=1)
         self.r0 = 0.5 * float(np.median(longest))
-        proxies, self.owner = _proxies(self.triangles, self.r0)
+        proxies, self.owner = subdivision_points(self.triangles, self.r0)
         self.tree = cKDTree(proxies)
         self.n_proxies = len(proxies)
 

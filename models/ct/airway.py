@@ -137,10 +137,13 @@ def select_airway(ct: CtVolume, air: np.ndarray, seed_ras_mm=None, what: str = "
             raise InputFileError(f"all {n} air component(s) of the CT reach the image's sides: that is air outside "
                                  "the body, and no air column is left for the airway (pass --seed-mm inside it, "
                                  "or crop the scan less tightly)")
-        sizes = np.bincount(labels.ravel(), minlength=n + 1)
-        span, chosen = max(candidates, key=lambda c: (round(c[0], 6), sizes[c[1]]))
-        if span < MIN_SPAN_MM or sizes[chosen] * voxel_mm3 < MIN_VOLUME_MM3:
-            raise InputFileError(f"the largest air column inside the body spans {span:.1f} mm and "
+        longest = max(span for span, _ in candidates)
+        # voxel counts of the longest only, each in its own box (a bincount of the labels would copy them as int64)
+        sizes = {index: int(np.count_nonzero(labels[boxes[index - 1]] == index))
+                 for span, index in candidates if round(span, 6) == round(longest, 6)}
+        chosen = max(sizes, key=lambda index: (sizes[index], -index))
+        if longest < MIN_SPAN_MM or sizes[chosen] * voxel_mm3 < MIN_VOLUME_MM3:
+            raise InputFileError(f"the largest air column inside the body spans {longest:.1f} mm and "
                                  f"{sizes[chosen] * voxel_mm3:.0f} mm^3: an airway spans at least {MIN_SPAN_MM:g} mm "
                                  f"and {MIN_VOLUME_MM3:g} mm^3")
         how = "automatic: the air component inside the body spanning most of the superior axis"

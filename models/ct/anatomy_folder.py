@@ -82,14 +82,15 @@ def _component(ct: CtVolume, params: ImportParams) -> tuple[AirwayComponent, Thr
         labels = read_label(params.label, ct)
         extra = {"label": str(Path(params.label).resolve()), "label_sha256": file_sha256([Path(params.label)]),
                  "label_value": int(params.label_value)}
-        air = label_air_mask(labels.voxels, params.label_value)
-        return select_airway(ct, air, params.seed_mm, what=f"labelled {params.label_value}"), None, extra
+        # the mask goes straight in: select_airway frees it once labelled (no reference is kept here)
+        return select_airway(ct, label_air_mask(labels.voxels, params.label_value), params.seed_mm,
+                             what=f"labelled {params.label_value}"), None, extra
     if params.threshold_hu is not None:
         choice = ThresholdChoice(hu=params.threshold_hu, method="--threshold-hu")
     else:
         choice = histogram_threshold(ct.voxels)
-    air = air_mask(ct.voxels, choice.hu)
-    return select_airway(ct, air, params.seed_mm, what=f"below {choice.hu:g} HU"), choice, extra
+    return select_airway(ct, air_mask(ct.voxels, choice.hu), params.seed_mm, what=f"below {choice.hu:g} HU"), \
+        choice, extra
 
 
 def import_airway(scan: str | Path, params: ImportParams = ImportParams()) -> ImportedAirway:

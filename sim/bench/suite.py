@@ -7,6 +7,7 @@ thread (MuJoCo steps single-threaded).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 import statistics
 import sys
 import time
@@ -358,8 +359,47 @@ def bench_report_page(opens: int = 5, fresh: int = 3) -> list[BenchResult]:
                      "browser's WebGL start sets (software GL in headless Chromium)")]
 
 
+def bench_ct_path(anatomy: str | None) -> list[BenchResult]:
+    """`import-ct` on the shared CT (target <= 60 s) and `place` on what it wrote, or on
+    `anatomy` where it is a folder (target <= 5 min), with 2 workers: the two steps from
+    a scan to a coverage answer (sim.planning.placement)."""
+    import tempfile
+
+    from larynx_sim.models.anatomy.loader import load_anatomy
+    from larynx_sim.models.ct.anatomy_folder import import_airway, write_anatomy_folder
+    from larynx_sim.models.study import default_shared_root
+    from larynx_sim.sim.planning.anatomy_pose import anatomy_axis
+    from larynx_sim.sim.planning.placement import PlacementParams, place_endoscope
+
+    results = []
+    root = default_shared_root()
+    ct = Path("/nonexistent") if root is None else root.parent / "ct" / "TCGA-BA-4074" / "ct.nrrd"
+    with tempfile.TemporaryDirectory(prefix="larynx-sim-bench-ct-") as scratch:
+        folder = Path(scratch)
+        if ct.is_file():
+            start = time.perf_counter()
+            imported = import_airway(ct)
+            write_anatomy_folder(folder, "TCGA-BA-4074", imported)
+            wall = time.perf_counter() - start
+            results.append(_summary("import_ct", [wall], 60.0, f"{ct}: {len(imported.wall.faces)} faces, "
+                                    f"threshold {imported.source['threshold_hu']:g} HU"))
+        target = Path(anatomy) if anatomy and Path(anatomy).is_dir() else folder if ct.is_file() else None
+        if target is None:
+            print("larynx-sim bench: place skipped: needs ../shared/data/ct or --anatomy FOLDER", file=sys.stderr)
+            return results
+        start = time.perf_counter()
+        loaded = load_anatomy(str(target))
+        axis, _ = anatomy_axis(loaded, target)
+        result = place_endoscope(str(target), loaded, axis, PlacementParams(workers=2))
+        wall = time.perf_counter() - start
+        results.append(_summary("place", [wall], 300.0, f"{target.name}: {result.candidates} poses, "
+                                f"{len(result.estimates)} coverage runs, steerable {result.confirmed_cm2:.2f} cm2 "
+                                f"(hulls and volumes from the cache where they were there)"))
+    return results
+
+
 BENCHMARKS = ("settle", "collision", "rays", "protocol", "strict", "table2", "render", "physics", "sweep", "reach",
-              "report")
+              "report", "import_ct", "place")
 
 
 def real_anatomy(anatomy: str, scan: str) -> str | None:
@@ -407,6 +447,9 @@ def run_benchmarks(repeats: int = 200, only: tuple[str, ...] = BENCHMARKS,
             print("larynx-sim bench: report skipped: needs Chromium (Debian's `chromium`)", file=sys.stderr)
         else:
             results += bench_report_page()
+    if "import_ct" in only or "place" in only:
+        figures = bench_ct_path(None if anatomy.startswith("phantom-") else anatomy)
+        results += [r for r in figures if r.name in only]
     if "render" in only:
         from larynx_sim.sim.render.coverage_picture import RenderError
 

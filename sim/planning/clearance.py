@@ -11,7 +11,8 @@ of the placement search (sim.planning.placement).
   scope's own (turned where it was), so its camera sits on their -y side.
 - `DistanceGrid`: a lower bound on the distance to the tissue surface, looked up in a
   grid of Euclidean distances to the voxels the surface passes through (scipy's
-  exact EDT), so a search over tens of thousands of poses costs array indexing; the
+  exact EDT; the voxels are those of points on every face no more than half a voxel
+  apart), so a search over tens of thousands of poses costs array indexing; the
   poses it keeps are measured exactly (models.anatomy.surface_distance).
 Lengths [m].
 """
@@ -22,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from larynx_sim.models.anatomy.surface_distance import area_samples
+from larynx_sim.models.anatomy.surface_distance import subdivision_points
 from larynx_sim.models.anatomy.surfaces import TriangleMesh
 from larynx_sim.models.endoscope.endoscope_kinematics import arc_transforms
 from larynx_sim.models.endoscope.endoscope_spec import EndoscopeDesign
@@ -40,14 +41,15 @@ class DistanceGrid:
         lo, hi = mesh.bounds[0] - _GRID_MARGIN, mesh.bounds[1] + _GRID_MARGIN
         voxel = max(voxel, float(np.cbrt(np.prod(hi - lo) / MAX_GRID_VOXELS)))
         shape = np.ceil((hi - lo) / voxel).astype(np.int64) + 1
-        points, _ = area_samples(mesh, voxel / 2.0)
+        points, _ = subdivision_points(mesh.vertices[mesh.faces], voxel / 2.0)
         index = np.clip(np.floor((points - lo) / voxel).astype(np.int64), 0, shape - 1)
         empty = np.ones(tuple(shape), dtype=bool)
         empty[index[:, 0], index[:, 1], index[:, 2]] = False
         self.distance = distance_transform_edt(empty).astype(np.float32) * voxel
         self.origin, self.voxel, self.shape = lo, voxel, shape
-        # a point and its voxel's centre, the surface and its samples' voxel centres: each within half a diagonal
-        self.slack = float(np.sqrt(3.0) * voxel)
+        # a point and its voxel's centre, a sample and its voxel's centre: each within half a diagonal; the
+        # surface and its nearest sample: within half a voxel
+        self.slack = float(np.sqrt(3.0) * voxel + voxel / 2.0)
 
     def lower_bound(self, points: np.ndarray) -> np.ndarray:
         """(n,) a distance no larger than each point's distance to the surface [m]

@@ -270,6 +270,8 @@ class PoseGeometry:
         bodies = self._bodies(x, stations)
         bound = self.clearances(bodies, exact=False, cap=cap)
         order = np.argsort(-bound, kind="stable")[:EXACT_PER_ROUND]
+        # the grid's bound errs low by up to twice its slack: only those that may pass are measured
+        order = order[bound[order] >= margin - 2.0 * self.grid.slack]
         score = np.full(len(x), -np.inf)
         passed = []
         if len(order) == 0:

@@ -9,7 +9,7 @@ from larynx_sim.sim.cli.options import print_json
 
 # sim.bench.suite.BENCHMARKS, not imported here so that parsing a command line loads no MuJoCo
 BENCH_CHOICES = ("settle", "collision", "rays", "protocol", "strict", "table2", "render", "physics", "sweep",
-                 "reach", "report")
+                 "reach", "report", "import_ct", "place")
 
 
 def _duration(seconds: float) -> str:
@@ -51,7 +51,8 @@ def register(subparsers) -> None:
                         "physics = instrument-tissue contact depth over 2,000 random targets, sweep = design-study "
                         "jobs per minute on the process pool and on Dask, reach = `reach` for three instruments "
                         "on larynx3_c1 (or --anatomy), report = size of the main job's report.html and its "
-                        "opening time in headless Chromium")
+                        "opening time in headless Chromium, import_ct = `import-ct` on the shared CT (target 60 s), "
+                        "place = `place` on its output or on --anatomy FOLDER (target 5 min)")
     p.add_argument("--anatomy", metavar="ID_OR_PATH",
                    help="anatomy of every figure but the settle (default phantom-1; "
                         "a scan folder, e.g. ../shared/data/larynx/larynx3_c1, for real-anatomy figures)")

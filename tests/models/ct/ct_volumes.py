@@ -58,11 +58,12 @@ def write_dicom_series(folder: Path, voxels: np.ndarray, spacing=(0.5, 0.5, 1.0)
     return folder
 
 
-def shared_ct_crop(path: Path, kji=(slice(0, 29), slice(5, 90), slice(15, 115))) -> Path:
-    """The shared CT cropped to the airway's neighbourhood (geometry kept), as NRRD."""
+def shared_ct_crop(path: Path, kji=(slice(0, 29), slice(5, 90), slice(15, 115)), source: Path = SHARED_CT) -> Path:
+    """The shared CT (or its label map) cropped to the airway's neighbourhood (geometry
+    kept), as NRRD."""
     import SimpleITK as sitk
 
-    image = sitk.ReadImage(str(SHARED_CT))
+    image = sitk.ReadImage(str(source))
     k, j, i = kji
     crop = image[i.start:i.stop, j.start:j.stop, k.start:k.stop]
     sitk.WriteImage(crop, str(path), useCompression=True)

@@ -56,22 +56,23 @@ def check_spacing(ct: CtVolume) -> None:
             f"airway: at most {MAX_IN_PLANE_MM:g} mm across the superior axis and {MAX_SPACING_MM:g} mm along it")
 
 
-def air_mask(voxels: np.ndarray, threshold_hu: float) -> np.ndarray:
-    """(K, J, I) bool: voxels below the threshold, computed slab by slab."""
+def _slab_compare(voxels: np.ndarray, compare, value) -> np.ndarray:
+    """(K, J, I) bool: compare(voxels, value), computed slab by slab into one mask."""
     out = np.empty(voxels.shape, dtype=bool)
     per_slab = max(1, _SLAB_VOXELS // max(1, int(np.prod(voxels.shape[1:]))))
     for start in range(0, voxels.shape[0], per_slab):
-        np.less(voxels[start:start + per_slab], threshold_hu, out=out[start:start + per_slab])
+        compare(voxels[start:start + per_slab], value, out=out[start:start + per_slab])
     return out
+
+
+def air_mask(voxels: np.ndarray, threshold_hu: float) -> np.ndarray:
+    """(K, J, I) bool: voxels below the threshold."""
+    return _slab_compare(voxels, np.less, threshold_hu)
 
 
 def label_air_mask(labels: np.ndarray, air_value: int) -> np.ndarray:
     """(K, J, I) bool: voxels of a label map equal to `air_value`."""
-    out = np.empty(labels.shape, dtype=bool)
-    per_slab = max(1, _SLAB_VOXELS // max(1, int(np.prod(labels.shape[1:]))))
-    for start in range(0, labels.shape[0], per_slab):
-        np.equal(labels[start:start + per_slab], air_value, out=out[start:start + per_slab])
-    return out
+    return _slab_compare(labels, np.equal, air_value)
 
 
 def _side_labels(labels: np.ndarray, superior_array_axis: int) -> set[int]:

@@ -11,8 +11,9 @@ The search, in three rounds:
    turns the tip into the base, the entry point, the axis and the roll). Kept where the
    scope, from its base to its tip face, clears the tissue surface by `margin_mm`
    beyond its radius, the instrument's 3 mm out of the channel too (1.8 mm from the
-   axis), and where the glottis (a point in the air of its section) lies in the
-   camera's 85 deg cone within 50 mm, unoccluded
+   axis), where the entry point lies within the tissue's bounds (the loader's rule),
+   and where the glottis (a point in the air of its section) lies in the camera's
+   85 deg cone within 50 mm, unoccluded
    (sim.scene.rays.visible_from). Distances: a grid's lower bound first, then exact.
 2. Cheap estimates: the steerable fiber's paper-protocol coverage (sim.coverage, the
    same run as `coverage`, with `estimate_configs` x `estimate_rays`) of the clearest
@@ -35,6 +36,7 @@ import time
 import numpy as np
 
 from larynx_sim.models.anatomy.airway_axis import AirwayAxis
+from larynx_sim.models.anatomy.loader import ENTRY_MARGIN
 from larynx_sim.models.anatomy.surface_distance import SurfaceDistance
 from larynx_sim.models.anatomy.surfaces import Anatomy
 from larynx_sim.models.endoscope.endoscope_kinematics import EndoscopeKinematics, base_pose
@@ -279,6 +281,10 @@ class PoseGeometry:
         sub = select(bodies, order)
         clear = self.clearances(sub, exact=True, cap=cap)
         seen, angle = self.views(sub)
+        # the loader's rule: the entry point within the tissue's bounds and ENTRY_MARGIN (a curved scope's base
+        # axis can put it far out)
+        lo, hi = self.anatomy.tissue.bounds
+        seen &= np.all((sub.entry >= lo - ENTRY_MARGIN) & (sub.entry <= hi + ENTRY_MARGIN), axis=1)
         i = x[order, 0].astype(int)
         score[order] = clear - np.where(seen, 0.0, LOST_VIEW)
         for j in np.flatnonzero(seen & (clear >= margin)):

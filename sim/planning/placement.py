@@ -17,13 +17,15 @@ The search, in three rounds:
    (sim.scene.rays.visible_from). Distances: a grid's lower bound first, then exact.
 2. Cheap estimates: the steerable fiber's paper-protocol coverage (sim.coverage, the
    same run as `coverage`, with `estimate_configs` x `estimate_rays`) of the clearest
-   pose at every height, straight and tilted; then the best `finalists` again with
+   straight start and the clearest start every 5 mm of height; then the best `finalists` again with
    twice the configurations and another seed. A start that the protocol refuses (its
-   hulls or the lab's surface points in the tissue) is dropped.
+   hulls or the lab's surface points in the tissue), or around which its RRT accepts
+   fewer than 2 % of 2,500 candidates (a start too tight to grow from), is dropped.
 3. One full run (10,000 x 1,000) of the best to confirm it, and its start's deepest
    contact with the tissue hulls (sim.scene.configuration.penetration).
 
-The envelope's angle is the tip's (the camera's view) from the centerline. Same
+The envelope's angle holds for both the scope's axis (the entry axis) and its tip's
+view, from the centerline at the tip. Same
 anatomy and parameters, same pose and numbers (seeded runs).
 """
 
@@ -57,6 +59,7 @@ GRID_STEP_MM = 5.0
 EXACT_PER_ROUND = 300  # poses of a round measured exactly (the grid's most promising)
 REFINE_ROUNDS, REFINE_SAMPLES, ELITE = 3, 3000, 30
 LOST_VIEW = 2.0e-3  # [m] off the score of a pose whose camera does not see the glottis
+PROBE_CONFIGS, PROBE_ATTEMPTS = 50, 2_500  # the RRT must accept 2 % of its candidates around a start
 
 
 @dataclass(frozen=True)
@@ -279,6 +282,7 @@ class PoseGeometry:
         if len(order) == 0:
             return score, passed, float(bound.max(initial=-np.inf))
         sub = select(bodies, order)
+        ups = stations[2]
         clear = self.clearances(sub, exact=True, cap=cap)
         seen, angle = self.views(sub)
         # the loader's rule: the entry point within the tissue's bounds and ENTRY_MARGIN (a curved scope's base
@@ -286,11 +290,15 @@ class PoseGeometry:
         lo, hi = self.anatomy.tissue.bounds
         seen &= np.all((sub.entry >= lo - ENTRY_MARGIN) & (sub.entry <= hi + ENTRY_MARGIN), axis=1)
         i = x[order, 0].astype(int)
+        # the envelope's angle holds for the scope's axis (the entry axis) and for its tip's view
+        base_tilt = np.arccos(np.clip(-np.einsum("ij,ij->i", sub.axis, ups[i]), -1.0, 1.0))
+        seen &= base_tilt <= math.radians(params.max_tilt_deg) + 1e-9
         score[order] = clear - np.where(seen, 0.0, LOST_VIEW)
         for j in np.flatnonzero(seen & (clear >= margin)):
             passed.append(Pose(entry=sub.entry[j], axis=sub.axis[j], roll=float(sub.roll[j]),
                                curvature=float(sub.curvature[j]), height=float(stations[0][i[j]]),
-                               tilt=math.atan(math.hypot(x[order[j], 3], x[order[j], 4])), clearance=float(clear[j]),
+                               tilt=max(float(base_tilt[j]), math.atan(math.hypot(x[order[j], 3], x[order[j], 4]))),
+                               clearance=float(clear[j]),
                                glottis_angle=float(angle[j])))
         return score, passed, float(clear.max())
 
@@ -318,14 +326,16 @@ class PoseGeometry:
 
 
 def shortlist(poses: list[Pose], bucket: float = 5e-3) -> list[Pose]:
-    """Per `bucket` [m] of height: the clearest pose, and the clearest tilted one (>= 15 deg)."""
+    """Per `bucket` [m] of height: the clearest straight start (its bending section
+    straight, so advancing runs down its axis), and the clearest of all where that is
+    another."""
     out = []
     for key in sorted({int(p.height // bucket) for p in poses}):
         here = [p for p in poses if int(p.height // bucket) == key]
         picks = [max(here, key=lambda p: (p.clearance, -p.tilt))]
-        tilted = [p for p in here if p.tilt >= math.radians(15.0)]
-        if tilted:
-            picks.append(max(tilted, key=lambda p: (p.clearance, -p.glottis_angle)))
+        straight = [p for p in here if abs(p.curvature) < 1e-9]
+        if straight:
+            picks.insert(0, max(straight, key=lambda p: (p.clearance, -p.tilt)))
         out += [p for i, p in enumerate(picks) if all(p is not q for q in picks[:i])]
     return out
 
@@ -339,11 +349,31 @@ def pose_job(anatomy_spec: str, pose: Pose, configs: int, rays: int, seed: int) 
     return CoverageJob(description, CoverageParams(protocol="paper", configs=configs, rays=rays, seed=seed))
 
 
+def sampler_room(job: CoverageJob) -> str | None:
+    """Why the protocol's RRT cannot grow from the job's start (refused, or fewer than
+    PROBE_CONFIGS accepted in PROBE_ATTEMPTS candidates), else None: a cheap look before
+    a run that would try 100 candidates a configuration before it gives up."""
+    from larynx_sim.sim.coverage.run import protocol_description
+    from larynx_sim.sim.coverage.sampler import sample_configurations
+    from larynx_sim.sim.scene.builder import build
+
+    try:
+        built = build(protocol_description(job.description, job.params.protocol))
+        sample_configurations(built, PROBE_CONFIGS, seed=job.params.seed, protocol=job.params.protocol,
+                              max_attempts=PROBE_ATTEMPTS)
+    except LarynxSimError as exc:
+        return " ".join(str(exc).split())
+    return None
+
+
 def covered_area_cm2(job: CoverageJob) -> tuple[float | None, str | None]:
     """Run `job` (in a worker): its paper coverage [cm2], or None and why the start was refused."""
     from larynx_sim.sim.coverage.run import run_coverage
     from larynx_sim.sim.scene.builder import load_scene_anatomy
 
+    refused = sampler_room(job)
+    if refused is not None:
+        return None, refused
     try:
         run = run_coverage(job)
     except LarynxSimError as exc:  # the start refused, or too few valid configurations around it

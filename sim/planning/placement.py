@@ -280,7 +280,7 @@ class PoseGeometry:
         score = np.full(len(x), -np.inf)
         passed = []
         if len(order) == 0:
-            return score, passed, float(bound.max(initial=-np.inf))
+            return score, passed, (float(bound.max(initial=-np.inf)), -np.inf)
         sub = select(bodies, order)
         ups = stations[2]
         clear = self.clearances(sub, exact=True, cap=cap)
@@ -300,17 +300,17 @@ class PoseGeometry:
                                tilt=max(float(base_tilt[j]), math.atan(math.hypot(x[order[j], 3], x[order[j], 4]))),
                                clearance=float(clear[j]),
                                glottis_angle=float(angle[j])))
-        return score, passed, float(clear.max())
+        return score, passed, (float(clear.max()), float(clear[seen].max(initial=-np.inf)))
 
-    def candidates(self, params: PlacementParams, seed: int = 0) -> tuple[list[Pose], float, int]:
+    def candidates(self, params: PlacementParams, seed: int = 0) -> tuple[list[Pose], tuple[float, float], int]:
         """The poses that pass (module doc): round 1's grid, then REFINE_ROUNDS rounds of
         samples around the best so far (the cross-entropy method), each shrinking; the best
-        clearance of any pose measured [m] (for the message when none passes); how many
-        were tried."""
+        clearance [m] of any pose measured and of one that sees the glottis (for the
+        message when none passes); how many were tried."""
         rng = np.random.default_rng(seed)
         stations = self._stations(params)
         x = self._grid(stations, params)
-        score, passed, best = self._assess(x, stations, params)
+        score, passed, best = self._assess(x, stations, params)  # best: (any start, a start that sees)
         tried, pool_x, pool_s = len(x), x, score
         sigma = np.array([2.0, 1.0e-3, 1.0e-3, 0.08, 0.08, 8.0, 8.0])
         for _ in range(REFINE_ROUNDS):
@@ -319,7 +319,7 @@ class PoseGeometry:
             x = self._clip(x + rng.normal(size=x.shape) * sigma, stations, params)
             score, found, top = self._assess(x, stations, params)
             passed += found
-            best, tried = max(best, top), tried + len(x)
+            best, tried = (max(best[0], top[0]), max(best[1], top[1])), tried + len(x)
             pool_x, pool_s = np.concatenate([pool_x, x]), np.concatenate([pool_s, score])
             sigma = sigma * 0.6
         return passed, best, tried
@@ -431,11 +431,13 @@ def place_endoscope(anatomy_spec: str, anatomy: Anatomy, axis: AirwayAxis, param
     poses, best, tried = geometry.candidates(params, params.seed)
     timings["geometry_s"] = time.perf_counter() - start
     if not poses:
+        seeing = f"{best[1] * 1e3:.2f} mm" if np.isfinite(best[1]) else "none (no start sees it)"
         raise ParameterError(
             f"anatomy {anatomy.name}: no endoscope pose is clean with the glottis in view: of {tried} poses "
             f"{params.above_mm[0]:g}-{params.above_mm[1]:g} mm above the glottis within {params.max_tilt_deg:g} deg "
-            f"of the centerline, the tightest clearance found is {best * 1e3:.2f} mm beyond the scope's radius "
-            f"(--margin-mm {params.margin_mm:g} asks for {params.margin_mm:g})")
+            f"of the centerline, the tightest clearance found is {best[0] * 1e3:.2f} mm beyond the scope's radius, "
+            f"{seeing} where the camera sees the glottis (--margin-mm {params.margin_mm:g} asks for "
+            f"{params.margin_mm:g})")
     start = time.perf_counter()
     first = shortlist(poses)
     estimates = _estimate_all(anatomy_spec, first, params.estimate_configs, params.estimate_rays, params.seed,

@@ -57,6 +57,7 @@ BEND_CURVATURES, BEND_DIRECTIONS = (20.0, 40.0), 8  # [1/m]: radii of 50 and 25 
 TILTS_DEG = (10.0, 20.0, 30.0, 45.0, 60.0)
 GRID_STEP_MM = 5.0
 EXACT_PER_ROUND = 300  # poses of a round measured exactly (the grid's most promising)
+EXACT_ANYWAY = 20
 REFINE_ROUNDS, REFINE_SAMPLES, ELITE = 3, 3000, 30
 LOST_VIEW = 2.0e-3  # [m] off the score of a pose whose camera does not see the glottis
 PROBE_CONFIGS, PROBE_ATTEMPTS = 50, 2_500  # the RRT must accept 2 % of its candidates around a start
@@ -268,39 +269,39 @@ class PoseGeometry:
         return x
 
     def _assess(self, x: np.ndarray, stations, params: PlacementParams):
-        """Scores of the rows (exact clearance [m], less LOST_VIEW where the glottis is out of
-        view or the tip beyond a wall; -inf unmeasured) and the passing poses."""
+        """Scores of the rows (clearance [m]: exact where measured, else the grid's bound;
+        less LOST_VIEW where the start breaks a rule other than the margin), the passing
+        poses, and the best clearance of any start and of a start within the rules."""
         margin = params.margin_mm * 1e-3
         cap = margin + 1e-3
         bodies = self._bodies(x, stations)
         bound = self.clearances(bodies, exact=False, cap=cap)
-        order = np.argsort(-bound, kind="stable")[:EXACT_PER_ROUND]
-        # the grid's bound errs low by up to twice its slack: only those that may pass are measured
-        order = order[bound[order] >= margin - 2.0 * self.grid.slack]
-        score = np.full(len(x), -np.inf)
-        passed = []
-        if len(order) == 0:
-            return score, passed, (float(bound.max(initial=-np.inf)), -np.inf)
-        sub = select(bodies, order)
-        ups = stations[2]
-        clear = self.clearances(sub, exact=True, cap=cap)
-        seen, angle = self.views(sub)
-        # the loader's rule: the entry point within the tissue's bounds and ENTRY_MARGIN (a curved scope's base
-        # axis can put it far out)
+        # the rules but the margin, for every row (one ray each): the camera sees the glottis; the loader's rule,
+        # the entry point within the tissue's bounds and ENTRY_MARGIN (a curved scope's base axis can put it far
+        # out); the envelope's angle for the scope's axis (the entry axis) as for its tip's view
+        seen, angle = self.views(bodies)
         lo, hi = self.anatomy.tissue.bounds
-        seen &= np.all((sub.entry >= lo - ENTRY_MARGIN) & (sub.entry <= hi + ENTRY_MARGIN), axis=1)
-        i = x[order, 0].astype(int)
-        # the envelope's angle holds for the scope's axis (the entry axis) and for its tip's view
-        base_tilt = np.arccos(np.clip(-np.einsum("ij,ij->i", sub.axis, ups[i]), -1.0, 1.0))
-        seen &= base_tilt <= math.radians(params.max_tilt_deg) + 1e-9
-        score[order] = clear - np.where(seen, 0.0, LOST_VIEW)
-        for j in np.flatnonzero(seen & (clear >= margin)):
-            passed.append(Pose(entry=sub.entry[j], axis=sub.axis[j], roll=float(sub.roll[j]),
-                               curvature=float(sub.curvature[j]), height=float(stations[0][i[j]]),
-                               tilt=max(float(base_tilt[j]), math.atan(math.hypot(x[order[j], 3], x[order[j], 4]))),
-                               clearance=float(clear[j]),
-                               glottis_angle=float(angle[j])))
-        return score, passed, (float(clear.max()), float(clear[seen].max(initial=-np.inf)))
+        i = x[:, 0].astype(int)
+        base_tilt = np.arccos(np.clip(-np.einsum("ij,ij->i", bodies.axis, stations[2][i]), -1.0, 1.0))
+        ok = seen & np.all((bodies.entry >= lo - ENTRY_MARGIN) & (bodies.entry <= hi + ENTRY_MARGIN), axis=1) & \
+            (base_tilt <= math.radians(params.max_tilt_deg) + 1e-9)
+        score = bound - np.where(ok, 0.0, LOST_VIEW)
+        # the grid's bound errs low by up to twice its slack: of the starts within the rules, those that may pass
+        order = np.argsort(-np.where(ok, bound, -np.inf), kind="stable")[:EXACT_PER_ROUND]
+        keep = ok[order] & (bound[order] >= margin - 2.0 * self.grid.slack)
+        keep[:EXACT_ANYWAY] |= ok[order[:EXACT_ANYWAY]]  # the clearest few exactly, for the message if none passes
+        order = order[keep]
+        passed, best_ok = [], float(bound[ok].max(initial=-np.inf))
+        if len(order):
+            clear = self.clearances(select(bodies, order), exact=True, cap=cap)
+            score[order] = clear
+            best_ok = max(best_ok, float(clear.max()))
+            for j, row in zip(np.flatnonzero(clear >= margin), order[clear >= margin]):
+                passed.append(Pose(entry=bodies.entry[row], axis=bodies.axis[row], roll=float(bodies.roll[row]),
+                                   curvature=float(bodies.curvature[row]), height=float(stations[0][i[row]]),
+                                   tilt=max(float(base_tilt[row]), math.atan(math.hypot(x[row, 3], x[row, 4]))),
+                                   clearance=float(clear[j]), glottis_angle=float(angle[row])))
+        return score, passed, (float(bound.max(initial=-np.inf)), best_ok)
 
     def candidates(self, params: PlacementParams, seed: int = 0) -> tuple[list[Pose], tuple[float, float], int]:
         """The poses that pass (module doc): round 1's grid, then REFINE_ROUNDS rounds of

@@ -31,6 +31,8 @@ MAIN_FLAGS = {
     "optimize": ["--trials", "--seed", "--out", "--scheduler", "--workers", "--json"],
     "reach": ["--target-mm", "--region", "--faces", "--instrument", "--configs", "--out", "--json"],
     "report": ["--max-faces"],
+    "import-ct": ["--out", "--threshold-hu", "--seed-mm", "--label", "--label-value", "--edge-mm", "--series"],
+    "place": ["--anatomy", "--out", "--margin-mm", "--superior-axis", "--above-glottis-mm", "--max-tilt-deg"],
 }
 
 

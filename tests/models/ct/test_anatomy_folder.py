@@ -6,6 +6,7 @@ import pytest
 from larynx_sim.models.anatomy.loader import load_anatomy
 from larynx_sim.models.anatomy.mesh_io import load_mesh
 from larynx_sim.models.anatomy.surface_distance import SurfaceDistance, area_samples
+from larynx_sim.models.anatomy.surfaces import TriangleMesh
 from larynx_sim.models.ct.anatomy_folder import ImportParams, import_airway, write_anatomy_folder
 from larynx_sim.models.errors import ParameterError
 from tests.models.ct.ct_volumes import SHARED_CT, SHARED_LABEL, neck_voxels, shared_ct_crop, write_image
@@ -43,10 +44,10 @@ def test_bad_parameters_are_refused_before_reading():
 def _distances(mine, lab_cropped, lab_tissue, ct_box):
     """Lab crop -> mine over the CT's voxel box (the crop box's faces outside it are not airway); mine inside the
     lab crop's extent -> the lab's tissue.stl. Means and p95 [mm]."""
-    pc, wc = area_samples(lab_cropped, 0.8e-3)
+    pc, wc = area_samples(lab_cropped, 1.2e-3)
     keep = np.all((pc >= ct_box[0]) & (pc <= ct_box[1]), axis=1)
     d1 = SurfaceDistance(mine).distances(pc[keep]) * 1e3
-    pm, wm = area_samples(mine, 0.8e-3)
+    pm, wm = area_samples(mine, 1.2e-3)
     lo, hi = lab_cropped.bounds
     inside = np.all((pm >= lo) & (pm <= hi), axis=1)
     d2 = SurfaceDistance(lab_tissue).distances(pm[inside]) * 1e3
@@ -63,6 +64,10 @@ def test_the_shared_ct_crop_lies_on_the_lab_surface(tmp_path):
     box = np.array([box.min(axis=0), box.max(axis=0)])
     lab_cropped = load_mesh(SCANS / "TCGA-BA-4074" / "tissue_cropped.stl", "mm")
     lab_tissue = load_mesh(SCANS / "TCGA-BA-4074" / "tissue.stl", "mm")
+    # only its faces near the lab crop (the neck's outside and the crop box lie farther than any wall we measure)
+    centres = lab_tissue.vertices[lab_tissue.faces].mean(axis=1)
+    near = np.all((centres >= lab_cropped.bounds[0] - 3e-3) & (centres <= lab_cropped.bounds[1] + 3e-3), axis=1)
+    lab_tissue = TriangleMesh(lab_tissue.vertices, lab_tissue.faces[near])
     from_ct = import_airway(scan)
     mean, p95, back = _distances(from_ct.wall, lab_cropped, lab_tissue, box)
     assert mean <= 0.35 and p95 <= 1.0 and back <= 0.35, (mean, p95, back)

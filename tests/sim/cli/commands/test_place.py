@@ -7,7 +7,7 @@ from larynx_sim.models.ct.anatomy_folder import stl_bytes
 from larynx_sim.sim.cli.main import main
 
 
-def _tube(radius: float, length: float = 80e-3, n: int = 48, rows: int = 81) -> TriangleMesh:
+def _tube(radius: float, length: float = 60e-3, n: int = 32, rows: int = 31) -> TriangleMesh:
     phi = 2 * np.pi * np.arange(n) / n
     z = np.linspace(0.0, length, rows)
     v = np.array([[radius * np.cos(p), radius * np.sin(p), h] for h in z for p in phi])
@@ -23,7 +23,7 @@ def test_a_tube_narrower_than_the_scope_has_no_clean_pose(tmp_path, capsys):
     folder = tmp_path / "narrow"
     folder.mkdir()
     (folder / "tissue_cropped.stl").write_bytes(stl_bytes(_tube(2.5e-3)))  # 5 mm: the scope is 5.38 mm
-    (folder / "anatomy.toml").write_text('units = "mm"\nentry_point = [0, 0, 60]\ntip_base = [0, 0, 50]\n')
+    (folder / "anatomy.toml").write_text('units = "mm"\nentry_point = [0, 0, 50]\ntip_base = [0, 0, 40]\n')
     assert main(["place", "--anatomy", str(folder), "--quiet"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "no endoscope pose is clean" in err and "tightest clearance found is -" in err

@@ -452,8 +452,8 @@ def place_endoscope(anatomy_spec: str, anatomy: Anatomy, axis: AirwayAxis, param
     order = sorted([e for e in second if e.area_cm2 is not None], key=lambda e: -e.area_cm2) or ranked
     if not order:
         raise ParameterError(f"anatomy {anatomy.name}: none of the {len(estimates)} clean poses tried passed the "
-                             f"coverage protocol's own start check (its tissue hulls and surface points); the first: "
-                             f"{estimates[0].error}")
+                             f"coverage protocol's own start check (its tissue hulls and surface points) with room "
+                             f"for its sampler to grow; the first: {estimates[0].error}")
     start = time.perf_counter()
     for choice in order:
         confirm = _estimate_all(anatomy_spec, [choice.pose], params.confirm_configs, params.confirm_rays,

@@ -17,9 +17,10 @@ The search, in three rounds:
    (sim.scene.rays.visible_from). Distances: a grid's lower bound first, then exact.
 2. Cheap estimates: the steerable fiber's paper-protocol coverage (sim.coverage, the
    same run as `coverage`, with `estimate_configs` x `estimate_rays`) of the clearest
-   straight start and the clearest start every 5 mm of height; then the best `finalists` again with
-   twice the configurations and another seed. A start that the protocol refuses (its
-   hulls or the lab's surface points in the tissue), or around which its RRT accepts
+   straight start and the clearest start every 5 mm of height; then the best
+   `finalists` again with four times the configurations, twice the rays and another
+   seed. A start that the protocol refuses (its hulls or the lab's surface points in
+   the tissue), or around which its RRT accepts
    fewer than 2 % of 2,500 candidates (a start too tight to grow from), is dropped.
 3. One full run (10,000 x 1,000) of the best to confirm it, and its start's deepest
    contact with the tissue hulls (sim.scene.configuration.penetration).
@@ -61,6 +62,7 @@ EXACT_ANYWAY = 20
 REFINE_ROUNDS, REFINE_SAMPLES, ELITE = 3, 3000, 30
 LOST_VIEW = 2.0e-3  # [m] off the score of a pose whose camera does not see the glottis
 PROBE_CONFIGS, PROBE_ATTEMPTS = 50, 2_500  # the RRT must accept 2 % of its candidates around a start
+FINALIST_FACTOR = 4  # the finalists' estimates: this many times the configurations, twice the rays
 
 
 @dataclass(frozen=True)
@@ -445,8 +447,8 @@ def place_endoscope(anatomy_spec: str, anatomy: Anatomy, axis: AirwayAxis, param
                               params.workers, progress)
     ranked = sorted([e for e in estimates if e.area_cm2 is not None], key=lambda e: -e.area_cm2)
     finals = [e.pose for e in ranked[:params.finalists]]
-    second = _estimate_all(anatomy_spec, finals, 2 * params.estimate_configs, params.estimate_rays, params.seed + 1,
-                           params.workers, progress)
+    second = _estimate_all(anatomy_spec, finals, FINALIST_FACTOR * params.estimate_configs, 2 * params.estimate_rays,
+                           params.seed + 1, params.workers, progress)
     estimates += second
     timings["estimates_s"] = time.perf_counter() - start
     order = sorted([e for e in second if e.area_cm2 is not None], key=lambda e: -e.area_cm2) or ranked

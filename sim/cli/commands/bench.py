@@ -10,7 +10,7 @@ from larynx_sim.sim.cli.options import print_json
 # sim.bench.suite.BENCHMARKS, not imported here so that parsing a command line loads no MuJoCo
 MAX_REPEATS = 10_000  # runs per figure: 100,000 collision queries, a few minutes of settles at most
 BENCH_CHOICES = ("settle", "collision", "rays", "protocol", "strict", "table2", "render", "physics", "sweep",
-                 "reach", "report", "convergence", "rays_per_config")
+                 "reach", "report", "convergence", "rays_per_config", "import_ct", "place")
 
 
 def _duration(seconds: float) -> str:
@@ -55,7 +55,9 @@ def register(subparsers) -> None:
                         "on larynx3_c1 (or --anatomy), report = size of the main job's report.html and its "
                         "opening time in headless Chromium, convergence = the estimate at 10000 configurations "
                         "against the run of 80000 (larynx2_c2 and phantom-1, both fibers; minutes), "
-                        "rays_per_config = 1000 against 4000 rays per configuration on larynx2_c2")
+                        "rays_per_config = 1000 against 4000 rays per configuration on larynx2_c2, "
+                        "import_ct = `import-ct` on the shared CT (target 60 s), "
+                        "place = `place` on its output or on --anatomy FOLDER (target 5 min)")
     p.add_argument("--anatomy", metavar="ID_OR_PATH",
                    help="anatomy of every figure but the settle (default phantom-1; "
                         "a scan folder, e.g. ../shared/data/larynx/larynx3_c1, for real-anatomy figures)")

@@ -127,6 +127,7 @@ def cmd_reach(args: argparse.Namespace) -> int:
     from larynx_sim.models.files.atomic_files import check_output_folder
     from larynx_sim.models.sheath.design_file import load_design
     from larynx_sim.sim.planning.reach import DEFAULT_INSTRUMENTS, plan_reach
+    from larynx_sim.sim.planning.reach_record import reach_document
     from larynx_sim.sim.scene.builder import load_scene_anatomy
 
     out = check_output_folder(args.out) if args.out else None
@@ -162,59 +163,6 @@ def cmd_reach(args: argparse.Namespace) -> int:
             print(f"larynx-sim reach: warning: no still {', '.join(n for n, _ in missing)}: {missing[0][1]}",
                   file=sys.stderr)
     return 0
-
-
-def _round(value: float, digits: int = 6) -> float:
-    return round(float(value), digits)
-
-
-def _best_record(result, body, design) -> dict | None:
-    from larynx_sim.models.endoscope.configuration_space import COMPONENTS
-    from larynx_sim.sim.planning.reach import best_motor_turns
-
-    best = result.best
-    if best is None:
-        return None
-    return {"q": {c.key: _round(v * c.to_edge) for c, v in zip(COMPONENTS, best.q)},
-            "score": _round(best.score), "clearance_mm": _round(best.clearance * 1e3),
-            "beam_angle_deg": _round(math.degrees(best.beam_angle), 4),
-            "spot_off_centre_deg": _round(math.degrees(best.off_centre), 4),
-            "spot_mm": [_round(v * 1e3) for v in best.spot], "spot_face": best.face,
-            "motor_turns": best_motor_turns(best.q, design, body.box)}
-
-
-def reach_document(plan, anatomy, params, design) -> dict:
-    """The JSON document (mm / deg; timings apart, same seed, same bytes)."""
-    from larynx_sim.models.files.provenance import versions
-    from larynx_sim.sim.planning.reach import CLEARANCE_CAP, WEIGHTS
-
-    area = plan.target.area(anatomy.scored)
-    instruments = []
-    for result in plan.results:
-        body = plan.bodies[result.instrument.body]
-        instruments.append({
-            "instrument": result.instrument.name, "body": result.instrument.body,
-            "beam_offset_deg": _round(result.instrument.offset_deg, 9),
-            "beam_cone_deg": _round(math.degrees(design.beam_cone(result.instrument.name)), 6),
-            "reachable": result.reachable, "fraction_seen": _round(result.fraction_seen),
-            "fraction_lased": _round(result.fraction_lased),
-            "area_seen_mm2": _round(result.fraction_seen * area * 1e6),
-            "configurations": result.counts, "best": _best_record(result, body, design)})
-    return {
-        "anatomy": anatomy.name, "source": anatomy.source,
-        "target": {**plan.target.spec, "faces": int(len(plan.target.faces)), "area_mm2": _round(area * 1e6)},
-        "rule": "strict: valid under the strict protocol, and the camera of the configuration that lases the "
-                "spot sees it",
-        "parameters": {"configs": params.configs, "rays_per_config": params.rays, "seed": params.seed,
-                       "laser_range_mm": _round(params.laser_range * 1e3, 9), "refine_starts": params.starts,
-                       "refine_evaluations": params.evaluations, "design": design.to_toml_tables()},
-        "score": {"weights": dict(WEIGHTS), "clearance_cap_mm": CLEARANCE_CAP * 1e3},
-        "instruments": instruments,
-        "versions": versions(),
-        "timings_s": {r.instrument.name: {k: _round(v, 3) for k, v in r.timings.items()} for r in plan.results}
-                     | {f"{name}_scene": _round(body.scene_s + body.sampling_s, 3)
-                        for name, body in plan.bodies.items()},
-    }
 
 
 def render_still(plan, result, params) -> np.ndarray:

@@ -90,8 +90,9 @@ def cmd_coverage(args: argparse.Namespace) -> int:
     out = check_output_folder(args.out or default_output())
     jobs, calibration = _coverage_jobs(args)
     workers = args.workers or min(len(jobs), os.cpu_count() or 1)
-    announce_cost("coverage", coverage_seconds(len(jobs), args.configs, args.rays, workers),
-                  f"{len(jobs)} runs of {args.configs} configurations x {args.rays} rays on {workers} worker(s)")
+    configs = jobs[0].params.configs  # --configs, else its default (10,000, or the cap of --until-converged)
+    announce_cost("coverage", coverage_seconds(len(jobs), configs, args.rays, workers),
+                  f"{len(jobs)} runs of {configs} configurations x {args.rays} rays on {workers} worker(s)")
     bar = None
     if not args.quiet and sys.stderr.isatty():
         from tqdm import tqdm

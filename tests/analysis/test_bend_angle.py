@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from larynx_sim.analysis.bend_angle import measure_bend_angle, segment_sheath
+from larynx_sim.models import __version__ as larynx_sim_version
 from larynx_sim.models.errors import ParameterError
 from larynx_sim.models.sheath.design import Design
 from larynx_sim.models.sheath.kinematics import SheathKinematics
@@ -112,6 +113,7 @@ def test_cli_measures_in_the_order_given(photos, tmp_path, capsys):
     assert doc["images"] == paths
     assert doc["angles_deg"] == pytest.approx([photos[3].phi_deg_sim, photos[1].phi_deg_sim], abs=1.0)
     assert doc["details"][0]["diameter_mm"] == pytest.approx(1.1, abs=0.1)
+    assert doc["versions"]["larynx_sim"] == larynx_sim_version
     assert main(["measure-angle", paths[0]]) == 0
     assert "angle_deg" in capsys.readouterr().out
 

@@ -13,6 +13,7 @@ from larynx_sim.analysis.registration import (
     rigid_matrix,
     rotation_angle_deg,
 )
+from larynx_sim.models import __version__ as larynx_sim_version
 from larynx_sim.models.errors import ParameterError
 from larynx_sim.sim.cli.main import main
 
@@ -94,6 +95,7 @@ def test_cli_json_and_out_file_round_trip(tmp_path, capsys):
     assert doc == json.loads(out.read_text())
     assert np.allclose(np.array(doc["matrix"])[:3, 3], truth[:3, 3] * 1e3)  # mm
     assert doc["fre_mm"] < 1e-9
+    assert doc["versions"]["larynx_sim"] == larynx_sim_version  # recorded in T.json too
     assert np.allclose(load_registration(out), truth, atol=1e-12)
     assert main(["register", "--phantom-fiducials", a, "--mesh-fiducials", b]) == 0
     assert "FRE" in capsys.readouterr().out

@@ -72,7 +72,9 @@ def cmd_actuate(args: argparse.Namespace) -> int:
                                                "rotation": unit.rotation_speed, "bending": unit.bending_speed}},
     }
     if args.json:
-        print_json(document)
+        from larynx_sim.models.files.provenance import versions
+
+        print_json(dict(document, versions=versions()))
         return 0
     print(f"joints:  dl {document['dl_mm']:.4f} mm   advance {document['advance_mm']:.4f} mm   "
           f"roll {document['roll_deg']:.3f} deg")

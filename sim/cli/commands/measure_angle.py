@@ -46,6 +46,7 @@ def _read_image(path: str):
 def cmd_measure_angle(args: argparse.Namespace) -> int:
     from larynx_sim.analysis.bend_angle import measure_bend_angle
     from larynx_sim.analysis.tables import format_table
+    from larynx_sim.models.files.provenance import versions
 
     if args.mm_per_px is not None and not (math.isfinite(args.mm_per_px) and args.mm_per_px > 0.0):
         raise ParameterError(f"--mm-per-px {args.mm_per_px:g} is not allowed: must be > 0")
@@ -64,6 +65,7 @@ def cmd_measure_angle(args: argparse.Namespace) -> int:
         if args.mm_per_px is not None:
             document["mm_per_px"] = args.mm_per_px
         document["details"] = [m.as_dict() for m in measurements]
+        document["versions"] = versions()
         print_json(document)
         return 0
     headers = ["image", "angle_deg", "signed_deg", "diameter_px"]

@@ -18,7 +18,9 @@ def cmd_register(args: argparse.Namespace) -> int:
         check_output_file(args.out)
     registration = register_points(read_fiducials_csv(args.phantom_fiducials, "phantom"),
                                    read_fiducials_csv(args.mesh_fiducials, "mesh"))
-    document = registration.to_json_dict()
+    from larynx_sim.models.files.provenance import versions
+
+    document = dict(registration.to_json_dict(), versions=versions())
     if args.out:
         atomic_write_text(args.out, json.dumps(document, indent=2) + "\n")
     if args.json:

@@ -4,6 +4,7 @@ import math
 import numpy as np
 import pytest
 
+from larynx_sim.models import __version__ as larynx_sim_version
 from larynx_sim.models.errors import ParameterError
 from larynx_sim.models.sheath.actuation import ActuationUnit
 from larynx_sim.models.sheath.design import SheathDesign
@@ -95,6 +96,7 @@ def test_cli_prints_the_turns_as_json(capsys):
     assert doc["rotation_motor_turns"] == pytest.approx(1.75)
     assert doc["bending_motor_turns"] == pytest.approx(1.0 / (4.0 * math.pi))
     assert doc["max_rates"]["advance_mm_per_s"] == pytest.approx(3.2)
+    assert doc["versions"]["larynx_sim"] == larynx_sim_version
 
 
 def test_cli_inverse_and_bobbin_option(capsys):

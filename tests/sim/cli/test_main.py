@@ -455,3 +455,20 @@ def test_a_batch_past_the_run_limit_is_refused(capsys):
     fibers = [arg for angle in range(1, 91) for arg in ("--fiber", f"angled:{angle}")]
     code, _, err = run(capsys, "coverage", "--anatomy", "phantom-1", *fibers, "--seeds", "200", "--configs", "200")
     assert code == 2 and "18000 runs is not allowed: at most 10000" in err
+
+
+def test_version_is_pyprojects_and_written_nowhere_else(capsys):
+    """One place for the version: pyproject's [project] version, which `--version` shows
+    (through the installed metadata) and provenance.versions() records in every output."""
+    import tomllib
+
+    from larynx_sim.models.files.provenance import versions
+    from tests.paths import ROOT
+
+    declared = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["version"]
+    with pytest.raises(SystemExit) as stop:
+        main(["--version"])
+    assert stop.value.code == 0 and capsys.readouterr().out.strip() == f"larynx-sim {declared}"
+    assert versions()["larynx_sim"] == declared
+    sources = [p for top in ("models", "sim", "analysis") for p in (ROOT / top).rglob("*.py")]
+    assert not [p for p in sources if f'"{declared}"' in p.read_text() or f"'{declared}'" in p.read_text()]

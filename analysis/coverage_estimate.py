@@ -170,7 +170,7 @@ class DiscoveryExtrapolation:
 
     A(kN) = A(N) + r(N) N (k^(1 - alpha) - 1) / (1 - alpha) with the whole fit's
     alpha: measured against runs 8 times longer it predicts their area within -5 to
-    -0.5 % (README, "Convergence"). The asymptote A(N) + r(N) N / (alpha - 1) exists
+    -0.5 % (docs/guides/convergence.md). The asymptote A(N) + r(N) N / (alpha - 1) exists
     where alpha > 1 and takes the latest alpha: the decay steepens as a run grows (its
     alpha rises from about 1 at 10,000 configurations to 1.4-1.8 at 80,000), so the
     longest window's alpha, right for the next few doublings, is too shallow for the

@@ -2,8 +2,8 @@
 inputs and faults found, in five kinds, each with the behaviour it must have now (one
 line on stderr naming the value and what is allowed, and exit code 2; or it works).
 
-Each test here failed on the commit before issue 24 (4decb25); the README's "Bounded
-inputs" says which mechanism answers each kind. The default part takes under a minute;
+Each test here failed on the commit before issue 24 (4decb25); docs/guides/limits.md
+("Bounded inputs") says which mechanism answers each kind. The default part takes under a minute;
 LARYNX_SIM_SLOW_TESTS=1 adds the long ones (20,000 tip poses within their stated
 estimate, the exported scene's 12,000-step contact sweep on phantom-1 and two shared
 scans, and every numeric flag of every subcommand given NaN, infinity and 1e300).
@@ -155,7 +155,7 @@ def test_phantom_states_its_cost_before_the_work_starts(tmp_path, registration, 
 
 
 def test_the_limits_are_the_documented_ones():
-    """The README's "Bad input" paragraph quotes these."""
+    """docs/guides/limits.md ("One line, and an exit code") quotes these."""
     from larynx_sim.models.files import input_files
 
     assert (input_files.TEXT_LIMIT, input_files.MESH_LIMIT, input_files.PIXEL_LIMIT) == (8e6, 2e8, 1e8)

@@ -1,4 +1,4 @@
-"""The house's rules (README, "Layout"), checked on the source's own imports, those
+"""The house's rules (CONTRIBUTING.md, "Layout"), checked on the source's own imports, those
 inside functions included:
 
 1. Layers: models, then analysis (plain data into results, no simulator), then sim

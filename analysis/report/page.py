@@ -2,8 +2,8 @@
 no network. plotly.js is inlined once in the head: not pip plotly's full 4.8 MB bundle
 but `assets/plotly-report.min.js` (1.7 MB), plotly.js's core with only the trace types
 the page draws (scatter, bar, mesh3d; built by tools/plotly-bundle), which a fresh
-browser parses and sets up 0.6-0.8 s sooner (README). Each figure is a div with a fixed id
-(so the same results give the same bytes); tables carry their exact values in
+browser parses and sets up 0.6-0.8 s sooner (docs/guides/review-page.md). Each figure
+is a div with a fixed id (so the same results give the same bytes); tables carry their exact values in
 `data-value` for sorting and checking. The only hand-written JavaScript is the glue
 below: the 3D views' pixel ratio, sorting a table by a header click, switching the
 tissue map's run, and a sweep plot's point click (or a table row's "map" link) showing

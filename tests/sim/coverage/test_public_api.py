@@ -1,5 +1,6 @@
-"""The notebook API: larynx_sim.sim.coverage names what a batch needs, and the README's
-"From Python" example runs with only those names (shrunk to a few configurations)."""
+"""The notebook API: larynx_sim.sim.coverage names what a batch needs, and the first
+example of the Python guide (docs/guides/python.md, "A coverage batch") runs with only
+those names (shrunk to a few configurations)."""
 
 import re
 
@@ -8,8 +9,8 @@ import numpy as np
 from tests.paths import ROOT
 
 
-def _readme_example() -> str:
-    section = ROOT.joinpath("README.md").read_text().split("## From Python", 1)[1]
+def _guide_example() -> str:
+    section = ROOT.joinpath("docs", "guides", "python.md").read_text().split("## A coverage batch", 1)[1]
     return re.search(r"```python\n(.*?)```", section, re.S).group(1)
 
 
@@ -23,8 +24,8 @@ def test_the_package_exports_what_a_batch_needs():
     assert {"CoverageBatch", "CoverageJob", "CoverageParams", "SceneDescription"} <= set(coverage.__all__)
 
 
-def test_the_readme_example_imports_only_the_public_names():
-    imports = re.findall(r"^from (\S+) import (.+)$", _readme_example(), re.M)
+def test_the_guide_example_imports_only_the_public_names():
+    imports = re.findall(r"^from (\S+) import (.+)$", _guide_example(), re.M)
     assert imports and {module for module, _ in imports} == {"larynx_sim.sim.coverage"}
     import larynx_sim.sim.coverage as coverage
 
@@ -32,12 +33,12 @@ def test_the_readme_example_imports_only_the_public_names():
         assert {n.strip() for n in names.split(",")} <= set(coverage.__all__)
 
 
-def test_the_readme_example_runs(tmp_path, monkeypatch):
-    code = _readme_example().replace("configs=2_000, rays=300", "configs=30, rays=20")
+def test_the_guide_example_runs(tmp_path, monkeypatch):
+    code = _guide_example().replace("configs=2_000, rays=300", "configs=30, rays=20")
     code = code.replace('"results/notebook"', repr(str(tmp_path / "notebook")))
     assert "configs=30" in code
     namespace = {}
-    exec(compile(code, "README From Python", "exec"), namespace)  # noqa: S102 -- our own README
+    exec(compile(code, "docs/guides/python.md", "exec"), namespace)  # noqa: S102 -- our own guide
     batch = namespace["batch"]
     assert [r["fiber"] for r in batch.records] == ["traditional", "steerable"]
     assert isinstance(namespace["run"].covered, np.ndarray) and (tmp_path / "notebook" / "coverage.json").exists()

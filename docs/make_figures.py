@@ -60,7 +60,7 @@ def _cli(*argv: str) -> None:
 
 def endoscope_view(out: Path, work: Path) -> None:
     trajectory = work / "aim-spot.csv"
-    trajectory.write_text(AIM_SPOT)
+    trajectory.write_text(AIM_SPOT, encoding="utf-8")
     _cli("render", "--trajectory", str(trajectory), "--still", str(out), "--width", "480", "--height", "360",
          "--quiet")
 
@@ -96,15 +96,15 @@ def report_map(out: Path, work: Path) -> bool:
 def notch_study_plot(out: Path, work: Path) -> None:
     from larynx_sim.analysis.sweep_plots import write_plots
 
-    document = json.loads(STUDY_DATA.read_text())
+    document = json.loads(STUDY_DATA.read_text(encoding="utf-8"))
     write_plots(work, document)
-    shutil.copyfile(work / "coverage_vs_n_notches.png", out)
+    shutil.copyfile(work / "coverage_vs_sheath.n_notches.png", out)
 
 
 def rerun_study(work: Path) -> None:
     folder = work / "study"
     _cli("sweep", str(STUDY_FILE), "--out", str(folder), "--quiet", "--no-report")
-    STUDY_DATA.write_text((folder / "sweep.json").read_text())
+    STUDY_DATA.write_text((folder / "sweep.json").read_text(encoding="utf-8"), encoding="utf-8")
 
 
 FIGURES_MADE = {

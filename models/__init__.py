@@ -6,10 +6,12 @@ before it (tests/test_layering.py):
 - the foundation modules here: errors (the two exception families), units, se3,
   mjcf_defaults (MJCF default classes), run_limits (bounds on one command's work);
 - files: reading input files, writing outputs atomically, caches, provenance;
-- anatomy: airway surfaces, meshes, phantoms, tissue walls, volumes and hulls;
+- anatomy: airway surfaces, meshes, phantoms, tissue walls, the airway's axis;
 - endoscope: the scope, its channel, the configuration q, which instrument;
 - sheath: the design file, the sheath's mechanics and the instruments' MjSpecs;
 - planning: the targets of `reach`;
+- ct: CT import (volume, threshold, airway component, surface);
+- collision: the wall's CoACD hulls and occupancy grid, cached;
 - scene and study here, on top: the composed scene spec, and study files.
 """
 

@@ -35,7 +35,7 @@ def second_design() -> Design:
 @pytest.fixture
 def second_design_file(tmp_path):
     path = tmp_path / "second.toml"
-    path.write_text(SECOND_DESIGN_TOML)
+    path.write_text(SECOND_DESIGN_TOML, encoding="utf-8")
     return path
 
 
@@ -78,7 +78,7 @@ def _private_cache(tmp_path_factory):
     keyed like the user's (the wall or solid, the parameters, the CoACD version, the
     cache format), so a change to any of those builds new ones; a change to how hulls
     or volumes are made that keeps the format must bump CACHE_FORMAT there
-    (models.anatomy.convex_decomposition, models.anatomy.tissue_volume), and .ci/run starts from an
+    (models.collision.convex_decomposition, models.collision.tissue_volume), and .ci/run starts from an
     empty cache. Tests of the cache itself point LARYNX_SIM_CACHE at a tmp_path of
     their own (monkeypatch)."""
     import os

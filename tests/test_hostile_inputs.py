@@ -54,11 +54,11 @@ def subprocess_cli(*argv, env=None, timeout=120, **kwargs) -> subprocess.Complet
     """larynx-sim as a command, in a new process (this checkout's code, as the tests import it)."""
     environment = {**os.environ, "PYTHONPATH": os.pathsep.join(p for p in sys.path if p), **(env or {})}
     return subprocess.run([sys.executable, "-m", "larynx_sim.sim.cli.main", *map(str, argv)], capture_output=True,
-                          text=True, env=environment, timeout=timeout, cwd=ROOT, **kwargs)
+                          text=True, env=environment, timeout=timeout, cwd=ROOT, **kwargs, encoding="utf-8")
 
 
 def write(path: Path, text: str) -> Path:
-    path.write_text(text)
+    path.write_text(text, encoding="utf-8")
     return path
 
 
@@ -233,7 +233,7 @@ def test_resume_with_another_study_is_refused_naming_both(two_studies, tmp_path,
     assert {p.name: p.read_bytes() for p in (out / "jobs").iterdir()} == before and (out / "sweep.json").is_file()
     code, _, err = cli(capsys, "sweep", b, "--out", out, "--workers", "1", "--quiet", "--no-report", "--force")
     assert code == 0, err
-    assert json.loads((out / "sweep.json").read_text())["study"]["name"] == "study-b"
+    assert json.loads((out / "sweep.json").read_text(encoding="utf-8"))["study"]["name"] == "study-b"
     assert not set(before) & _names(out / "jobs")
 
 
@@ -253,7 +253,7 @@ def test_ctrl_c_of_a_forced_sweep_over_an_older_run_leaves_no_mixed_folder(two_s
     code, _, _ = cli(capsys, "sweep", b, "--out", out, "--workers", "1", "--quiet", "--force")
     assert code == 130
     assert "sweep.json" not in _names(out) and not _names(out / "jobs")
-    assert json.loads((out / "study.json").read_text())["name"] == "study-b"
+    assert json.loads((out / "study.json").read_text(encoding="utf-8"))["name"] == "study-b"
 
 
 def test_a_second_sweep_into_the_same_folder_is_refused(two_studies, tmp_path, capsys):
@@ -371,7 +371,7 @@ def test_tip_poses_with_1e300_directions_work_without_a_warning(tmp_path, capsys
     code, out, err = cli(capsys, "phantom", "--anatomy", "phantom-1", "--registration", registration,
                          "--tip-poses", poses, "--rays", "50", "--out", tmp_path / "ph")
     assert code == 0 and err == "", err
-    mapped = (tmp_path / "ph" / "tip_poses_mesh.csv").read_text().splitlines()[1:]
+    mapped = (tmp_path / "ph" / "tip_poses_mesh.csv").read_text(encoding="utf-8").splitlines()[1:]
     directions = np.array([[float(v) for v in line.split(",")[3:6]] for line in mapped])
     np.testing.assert_allclose(directions, [[0, 0, 1], [math.sqrt(0.5), math.sqrt(0.5), 0]], atol=1e-15)
 
@@ -396,7 +396,7 @@ def test_divergence_beyond_the_fibers_na_is_refused_like_the_design_files(tmp_pa
 
 def test_a_hull_cache_entry_replaced_by_a_folder_is_healed(tmp_path, monkeypatch, capsys):
     """Before: the next hull computation failed as an "output ... is a folder" (exit 2)."""
-    from larynx_sim.models.anatomy import convex_decomposition as cd
+    from larynx_sim.models.collision import convex_decomposition as cd
 
     monkeypatch.setenv("LARYNX_SIM_CACHE", str(tmp_path / "cache"))
     cheap = cd.DecompositionParams(threshold=0.5, resolution=200, mcts_nodes=1, mcts_iterations=5,
@@ -406,7 +406,7 @@ def test_a_hull_cache_entry_replaced_by_a_folder_is_healed(tmp_path, monkeypatch
     entry = tmp_path / "cache" / "coacd" / f"{first.key}.npz"
     entry.unlink()
     entry.mkdir()
-    (entry / "inside").write_text("not ours")
+    (entry / "inside").write_text("not ours", encoding="utf-8")
     again = cd.decompose(wall, cheap)
     assert not again.from_cache and len(again.hulls) == len(first.hulls) and entry.is_file()
     assert "is not a file: removed, computing it again" in capsys.readouterr().err
@@ -433,7 +433,7 @@ def _closed_stdout(*argv) -> subprocess.CompletedProcess:
     environment = {**os.environ, "PYTHONPATH": os.pathsep.join(p for p in sys.path if p)}
     command = " ".join([sys.executable, "-m", "larynx_sim.sim.cli.main", *argv]) + " >&-"
     return subprocess.run(["bash", "-c", command], stderr=subprocess.PIPE, text=True, env=environment, timeout=120,
-                          cwd=ROOT)
+                          cwd=ROOT, encoding="utf-8")
 
 
 def test_a_calibration_slope_of_1e300_deg_per_mm_is_refused(tmp_path):
@@ -460,7 +460,7 @@ def _children(pid: int) -> list[int]:
     found = []
     for task in Path(f"/proc/{pid}/task").glob("*"):
         try:
-            found += [int(c) for c in (task / "children").read_text().split()]
+            found += [int(c) for c in (task / "children").read_text(encoding="utf-8").split()]
         except OSError:
             pass
     return found
@@ -485,7 +485,7 @@ def test_ctrl_c_during_the_hull_computation_ends_within_a_second(tmp_path):
     process = subprocess.Popen([sys.executable, "-m", "larynx_sim.sim.cli.main", "build", "--anatomy", mesh,
                                 "--entry-mm", entry, "--toward-mm", toward, "--out", tmp_path / "b"],
                                stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True, env=environment,
-                               cwd=ROOT)
+                               cwd=ROOT, encoding="utf-8")
     try:
         deadline = time.monotonic() + 60
         while not _children(process.pid) and time.monotonic() < deadline and process.poll() is None:

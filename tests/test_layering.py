@@ -27,7 +27,7 @@ PACKAGES = {
     "models": 0,  # the foundation modules: errors, units, se3, mjcf_defaults, run_limits
     "models.files": 1,
     "models.anatomy": 2, "models.endoscope": 2,
-    "models.sheath": 3, "models.planning": 3, "models.ct": 3,
+    "models.sheath": 3, "models.planning": 3, "models.ct": 3, "models.collision": 3,
     "models.scene": 4, "models.study": 4,  # top-level modules that compose the packages
     "analysis": 5,
     "analysis.report": 6,
@@ -60,7 +60,7 @@ def imported_names(path: Path) -> set[str]:
     """Every dotted name an import statement of `path` names: the module, and for
     `from M import N` also M.N (N may be a module)."""
     names = set()
-    for node in ast.walk(ast.parse(path.read_text())):
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
         if isinstance(node, ast.Import):
             names |= {a.name for a in node.names}
         elif isinstance(node, ast.ImportFrom):
@@ -76,7 +76,7 @@ def import_graph(modules: dict[str, Path]) -> dict[str, set[str]]:
     graph = {}
     for name, path in modules.items():
         targets = set()
-        for node in ast.walk(ast.parse(path.read_text())):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
             if isinstance(node, ast.Import):
                 targets |= {a.name for a in node.names}
             elif isinstance(node, ast.ImportFrom):
@@ -148,7 +148,7 @@ def package_sizes(root: Path = ROOT) -> dict[str, tuple[int, int]]:
         for init in sorted((root / top).rglob("__init__.py")):
             folder = init.parent
             files = sorted(folder.glob("*.py"))
-            lines = sum(len(f.read_text().splitlines()) for f in files)
+            lines = sum(len(f.read_text(encoding="utf-8").splitlines()) for f in files)
             sizes[module_name(init, root).removeprefix("larynx_sim.")] = (len(files) - 1, lines)
     return sizes
 
@@ -193,7 +193,7 @@ def test_bare_top_level_names_are_not_imported():
 def _tree(tmp_path: Path, files: dict[str, str]) -> dict[str, set[str]]:
     for rel, text in files.items():
         (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
-        (tmp_path / rel).write_text(text)
+        (tmp_path / rel).write_text(text, encoding="utf-8")
     return import_graph(source_modules(tmp_path))
 
 
@@ -237,7 +237,7 @@ def print_graph(graph: dict[str, set[str]] = GRAPH) -> None:
                 edges.setdefault(package_of(module), set()).add(package_of(target))
     for package in sorted(PACKAGES, key=lambda p: (PACKAGES[p], p)):
         path = MODULES.get("larynx_sim." + package)
-        modules, lines = sizes.get(package) or (1, len(path.read_text().splitlines()))
+        modules, lines = sizes.get(package) or (1, len(path.read_text(encoding="utf-8").splitlines()))
         below = ", ".join(sorted(edges.get(package, ()), key=lambda p: (PACKAGES[p], p))) or "-"
         print(f"{PACKAGES[package]:2d} {package:18s} {modules:3d} modules {lines:5d} lines  imports {below}")
     for folder in sorted(set(sizes) - set(PACKAGES)):

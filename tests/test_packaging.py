@@ -52,7 +52,7 @@ def wheel(tmp_path_factory) -> zipfile.ZipFile:
     if _setuptools_ok():
         command.insert(4, "--no-build-isolation")  # no download, no new environment: a few seconds
     try:
-        done = subprocess.run(command, capture_output=True, text=True, timeout=120)
+        done = subprocess.run(command, capture_output=True, text=True, timeout=120, encoding="utf-8")
     except (OSError, subprocess.TimeoutExpired) as exc:
         pytest.skip(f"cannot build a wheel here: {exc}")
     if done.returncode != 0:

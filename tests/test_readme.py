@@ -12,7 +12,7 @@ SET_UP = '```bash\npip install -e ".[test]" && larynx-sim coverage\npytest\n```'
 
 
 def docs_text() -> str:
-    return "\n".join(p.read_text() for p in sorted((ROOT / "docs").rglob("*.md")))
+    return "\n".join(p.read_text(encoding="utf-8") for p in sorted((ROOT / "docs").rglob("*.md")))
 
 
 def subcommands() -> list[str]:
@@ -21,7 +21,7 @@ def subcommands() -> list[str]:
 
 
 def test_the_readme_is_short_and_starts_with_the_two_set_up_commands():
-    text = README.read_text()
+    text = README.read_text(encoding="utf-8")
     assert len(text.splitlines()) <= MAX_LINES, f"README.md has {len(text.splitlines())} lines: at most {MAX_LINES}"
     assert SET_UP in text and text.index(SET_UP) < text.index("\n## ")
 
@@ -29,15 +29,16 @@ def test_the_readme_is_short_and_starts_with_the_two_set_up_commands():
 def test_every_subcommand_is_in_the_readme_table_and_the_command_reference():
     names = subcommands()
     assert len(names) >= 15
-    first_cells = {row[0].strip("`").split()[1] for table in tables(README.read_text()) for row in table[1:]
+    readme = README.read_text(encoding="utf-8")
+    first_cells = {row[0].strip("`").split()[1] for table in tables(readme) for row in table[1:]
                    if row[0].startswith("`larynx-sim ")}
     assert set(names) - first_cells == set(), "subcommands missing from the README's table"
-    reference = (ROOT / "docs" / "reference" / "commands.md").read_text()
+    reference = (ROOT / "docs" / "reference" / "commands.md").read_text(encoding="utf-8")
     assert [name for name in names if f"`larynx-sim {name}" not in reference] == []
 
 
 def test_every_figure_of_the_readme_is_in_the_guides():
-    text, guides = README.read_text(), docs_text()
+    text, guides = README.read_text(encoding="utf-8"), docs_text()
     command_table = {"| command | what it does |"}
     rows = [row for row in table_lines(text) if row not in command_table and not row.startswith("| `larynx-sim ")]
     assert len(rows) >= 10  # Table II and the speed table
@@ -49,5 +50,5 @@ def test_every_figure_of_the_readme_is_in_the_guides():
 
 
 def test_the_readme_links_resolve():
-    local = [link.split("#")[0] for link in links(README.read_text()) if "://" not in link]
+    local = [link.split("#")[0] for link in links(README.read_text(encoding="utf-8")) if "://" not in link]
     assert local and [link for link in local if link and not (ROOT / link).exists()] == []

@@ -147,7 +147,7 @@ def plotly_bundle() -> tuple[str, frozenset[str]]:
     (a missing or altered file is our failure: the install is broken)."""
     assets = resources.files("larynx_sim.analysis") / "assets"
     try:
-        manifest = json.loads((assets / f"{PLOTLY_BUNDLE}.json").read_text())
+        manifest = json.loads((assets / f"{PLOTLY_BUNDLE}.json").read_text(encoding="utf-8"))
         code = (assets / f"{PLOTLY_BUNDLE}.min.js").read_bytes()
         sha256, traces = manifest["sha256"], frozenset(manifest["traces"])
     except (OSError, ValueError, KeyError, TypeError) as error:

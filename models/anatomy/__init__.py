@@ -4,8 +4,7 @@
 - loader: `load_anatomy` from a built-in phantom, a scan folder or a bare mesh;
 - mesh_io: STL, OBJ and PLY in, checked;
 - phantom: the built-in procedural phantoms;
-- tissue_wall / tissue_volume / convex_decomposition: the closed wall, its occupancy
-  grid and its CoACD hulls, cached;
+- tissue_wall: the closed wall (its occupancy grid and CoACD hulls are in `collision`);
 - tissue_spec: the tissue's MjSpec builder.
 
 Imports `files` and the foundation modules.

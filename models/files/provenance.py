@@ -12,7 +12,7 @@ import sys
 def cpu_model() -> str:
     """The CPU's model name (from /proc/cpuinfo on Linux), else platform's best guess."""
     try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
+        for line in Path("/proc/cpuinfo").read_text(encoding="utf-8").splitlines():
             if line.lower().startswith("model name"):
                 return line.split(":", 1)[1].strip()
     except OSError:
@@ -33,7 +33,7 @@ def git_revision() -> dict[str, str | bool] | None:
 
     def git(*args: str) -> str:
         return subprocess.run(["git", "-C", str(root), *args], capture_output=True, text=True, timeout=5,
-                              check=True).stdout.strip()
+                              check=True, encoding="utf-8").stdout.strip()
 
     try:
         if Path(git("rev-parse", "--show-toplevel")).resolve() != root:

@@ -28,7 +28,7 @@ from typing import Callable
 
 import numpy as np
 
-from larynx_sim.models.anatomy.tissue_volume import TissueVolume
+from larynx_sim.models.collision.tissue_volume import TissueVolume
 from larynx_sim.models.endoscope.endoscope_kinematics import EndoscopeKinematics
 from larynx_sim.models.endoscope.instrument_choice import instrument_body
 from larynx_sim.models.se3 import Stations

@@ -130,7 +130,7 @@ class HeadlessChromium:
                 raise InternalError(f"Chromium ({self.executable}) exited with code {self._process.returncode} "
                                     f"at start")
             try:
-                return int(path.read_text().split()[0])
+                return int(path.read_text(encoding="utf-8").split()[0])
             except (OSError, IndexError, ValueError):
                 time.sleep(0.05)
         raise InternalError(f"Chromium gave no DevTools port within {START_TIMEOUT_S:g} s")

@@ -12,11 +12,11 @@ from functools import lru_cache
 import mujoco
 import numpy as np
 
-from larynx_sim.models.anatomy.convex_decomposition import DecompositionParams, HullSet, decompose
 from larynx_sim.models.anatomy.loader import load_anatomy
 from larynx_sim.models.anatomy.surfaces import Anatomy, TriangleMesh
-from larynx_sim.models.anatomy.tissue_volume import TissueVolume, cached_tissue_volume
 from larynx_sim.models.anatomy.tissue_wall import build_tissue_wall
+from larynx_sim.models.collision.convex_decomposition import DecompositionParams, HullSet, decompose
+from larynx_sim.models.collision.tissue_volume import TissueVolume, cached_tissue_volume
 from larynx_sim.models.endoscope.configuration_space import Q
 from larynx_sim.models.endoscope.endoscope_spec import EndoscopeDesign
 from larynx_sim.models.endoscope.instrument_choice import parse_instrument
@@ -119,7 +119,7 @@ def volume_voxel(anatomy: Anatomy) -> float:
 
 
 def tissue_volume(anatomy: Anatomy) -> TissueVolume:
-    """Which points are inside the anatomy's tissue wall (models.anatomy.tissue_volume), cached."""
+    """Which points are inside the anatomy's tissue wall (models.collision.tissue_volume), cached."""
     return cached_tissue_volume(tissue_wall(anatomy), volume_voxel(anatomy))
 
 

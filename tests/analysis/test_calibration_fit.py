@@ -26,7 +26,7 @@ def _bench_csv(path, trials=5, seed=0):
     for trial in range(1, trials + 1):
         for dl in DL_MM:
             lines.append(f"{trial},{dl},{SLOPE_DEG_PER_MM * dl + INTERCEPT_DEG + rng.normal(0, NOISE_DEG):.4f}")
-    path.write_text("\n".join(lines) + "\n")
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
     return path
 
 
@@ -112,7 +112,7 @@ def test_table_output(tmp_path, capsys):
 ])
 def test_bad_tables_exit_2_and_write_nothing(tmp_path, capsys, text, match):
     path = tmp_path / "bad.csv"
-    path.write_text(text)
+    path.write_text(text, encoding="utf-8")
     out = tmp_path / "out"
     assert main(["calibrate", str(path), "--out", str(out)]) == 2
     stdout, err = capsys.readouterr()
@@ -127,7 +127,7 @@ def test_missing_table_exits_2(tmp_path, capsys):
 
 def test_closure_check_follows_the_design(tmp_path):
     path = tmp_path / "m.csv"
-    path.write_text("trial,dl_mm,phi_deg\n1,0.0,0\n1,1.9,100\n")
+    path.write_text("trial,dl_mm,phi_deg\n1,0.0,0\n1,1.9,100\n", encoding="utf-8")
     with pytest.raises(ParameterError, match="past full closure"):
         read_measurements(path, Design())
     taller = Design().with_sheath(notch_height=0.25e-3)  # closes later

@@ -80,7 +80,7 @@ def test_rigid_matrix_refuses_scale_and_bad_shapes():
 
 def _write_points(path, points_m):
     rows = ["x_mm,y_mm,z_mm"] + [",".join(repr(float(v)) for v in p) for p in points_m * 1e3]
-    path.write_text("\n".join(rows) + "\n")
+    path.write_text("\n".join(rows) + "\n", encoding="utf-8")
     return str(path)
 
 
@@ -92,7 +92,7 @@ def test_cli_json_and_out_file_round_trip(tmp_path, capsys):
     out = tmp_path / "T.json"
     assert main(["register", "--phantom-fiducials", a, "--mesh-fiducials", b, "--json", "--out", str(out)]) == 0
     doc = json.loads(capsys.readouterr().out)
-    assert doc == json.loads(out.read_text())
+    assert doc == json.loads(out.read_text(encoding="utf-8"))
     assert np.allclose(np.array(doc["matrix"])[:3, 3], truth[:3, 3] * 1e3)  # mm
     assert doc["fre_mm"] < 1e-9
     assert doc["versions"]["larynx_sim"] == larynx_sim_version  # recorded in T.json too
@@ -107,8 +107,8 @@ def test_cli_json_and_out_file_round_trip(tmp_path, capsys):
     ("0,0,0\n1,0,0\n0,1,0\nx,0,1\n", "0,0,0\n1,0,0\n0,1,0\n0,0,1\n", "row 4 (line 5): x_mm = 'x'"),
 ])
 def test_cli_bad_fiducials_exit_2(tmp_path, capsys, rows_a, rows_b, match):
-    (tmp_path / "a.csv").write_text("x_mm,y_mm,z_mm\n" + rows_a)
-    (tmp_path / "b.csv").write_text("x_mm,y_mm,z_mm\n" + rows_b)
+    (tmp_path / "a.csv").write_text("x_mm,y_mm,z_mm\n" + rows_a, encoding="utf-8")
+    (tmp_path / "b.csv").write_text("x_mm,y_mm,z_mm\n" + rows_b, encoding="utf-8")
     code = main(["register", "--phantom-fiducials", str(tmp_path / "a.csv"),
                  "--mesh-fiducials", str(tmp_path / "b.csv"), "--out", str(tmp_path / "T.json")])
     out, err = capsys.readouterr()

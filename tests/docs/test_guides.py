@@ -7,7 +7,7 @@ from tests.docs.markdown import code_blocks
 from tests.paths import ROOT
 
 GUIDE = ROOT / "docs" / "guides" / "python.md"
-BLOCKS = code_blocks(GUIDE.read_text(), "python")
+BLOCKS = code_blocks(GUIDE.read_text(encoding="utf-8"), "python")
 
 
 def test_the_python_guide_has_its_examples():

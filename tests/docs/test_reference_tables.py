@@ -21,7 +21,7 @@ DESIGN_KEY = "<design key>"  # the study table's stand-in for every key of the d
 def documented(page: str) -> dict[str, list[str]]:
     """The one table of keys of a reference page: key -> its row's cells."""
     path = REFERENCE / page
-    keyed = [table for table in tables(path.read_text()) if table and table[0][0] == "key"]
+    keyed = [table for table in tables(path.read_text(encoding="utf-8")) if table and table[0][0] == "key"]
     assert len(keyed) == 1, f"{path}: expected one table of keys (first column 'key'), found {len(keyed)}"
     rows = keyed[0][1:]
     keys = [code_name(row[0]) for row in rows]

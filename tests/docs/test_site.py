@@ -36,7 +36,7 @@ def site(tmp_path_factory) -> Path:
         return Path(given)
     out = tmp_path_factory.mktemp("docs") / "html"
     done = subprocess.run([*BUILD, "-d", str(out.parent / "doctrees"), str(ROOT / "docs"), str(out)],
-                          capture_output=True, text=True, timeout=600)
+                          capture_output=True, text=True, timeout=600, encoding="utf-8")
     assert done.returncode == 0, done.stderr[-4000:]  # -W: a warning fails the build
     return out
 
@@ -87,7 +87,7 @@ def test_every_module_has_its_api_page(site):
     pages = {p.stem for p in (site / "api" / "generated").glob("*.html")}
     modules = set(source_modules())
     assert modules - pages == set(), "modules without an API page"
-    coverage = (site / "api" / "generated" / "larynx_sim.sim.coverage.run.html").read_text()
+    coverage = (site / "api" / "generated" / "larynx_sim.sim.coverage.run.html").read_text(encoding="utf-8")
     assert 'id="larynx_sim.sim.coverage.run.CoverageParams"' in coverage  # members documented, not only docstrings
 
 

@@ -32,7 +32,7 @@ def _fake_shared(root: Path, ids) -> Path:
     """A shared data folder with an anatomy.toml in each of `ids` (enough for parsing)."""
     for name in ids:
         (root / name).mkdir(parents=True)
-        (root / name / "anatomy.toml").write_text('units = "mm"\n')
+        (root / name / "anatomy.toml").write_text('units = "mm"\n', encoding="utf-8")
     return root
 
 
@@ -140,7 +140,7 @@ def test_anatomy_folders_are_relative_to_the_study_file(tmp_path):
     _fake_shared(tmp_path, ["scans/mine"])
     path = tmp_path / "studies" / "s.toml"
     path.parent.mkdir()
-    path.write_text("[study]\nanatomies = ['../scans/mine']\n")
+    path.write_text("[study]\nanatomies = ['../scans/mine']\n", encoding="utf-8")
     study = load_study(path)
     assert study.anatomies == (str((tmp_path / "scans" / "mine").resolve()),)
     assert study.name == "s" and study_from_toml("").name == "study"  # default: the file's name
@@ -245,13 +245,13 @@ def _header_runs(text: str) -> tuple[int, ...]:
 
 
 def _check_example(study):
-    designs, anatomies, fibers, seeds, runs = _header_runs(EXAMPLE.read_text())
+    designs, anatomies, fibers, seeds, runs = _header_runs(EXAMPLE.read_text(encoding="utf-8"))
     assert (len(study.designs), len(study.anatomies), len(study.fibers), len(study.seeds)) == (
         designs, anatomies, fibers, seeds)
     assert study.n_jobs == designs * anatomies * fibers * seeds == runs
     from larynx_sim.models.sheath.feasibility import assess
 
-    feasible = int(re.search(r"^# feasible: (\d+) designs", EXAMPLE.read_text(), re.MULTILINE).group(1))
+    feasible = int(re.search(r"^# feasible: (\d+) designs", EXAMPLE.read_text(encoding="utf-8"), re.MULTILINE).group(1))
     assert sum(assess(point.design).feasible for point in study.designs) == feasible
     assert study.protocol == "paper" and "steerable" in study.fibers
     assert not any("TCGA-BA-4074" in a for a in study.anatomies)  # its start collides

@@ -57,7 +57,8 @@ REVISION = re.compile(rb"\b[0-9a-f]{12,40}\b")
 
 
 def _csv(path: Path, columns, rows) -> None:
-    path.write_text("\n".join([",".join(columns)] + [",".join(repr(float(v)) for v in r) for r in rows]) + "\n")
+    path.write_text("\n".join([",".join(columns)] + [",".join(repr(float(v)) for v in r) for r in rows]) + "\n",
+                    encoding="utf-8")
 
 
 def write_inputs(folder: Path) -> None:
@@ -70,7 +71,7 @@ def write_inputs(folder: Path) -> None:
     rng = np.random.default_rng(0)
     rows = [f"{t},{dl},{52 * dl + 10 + rng.normal(0, 0.5):.4f}" for t in range(1, 6)
             for dl in np.round(np.arange(0, 1.41, 0.2), 3)]
-    (folder / "bench.csv").write_text("trial,dl_mm,phi_deg\n" + "\n".join(rows) + "\n")
+    (folder / "bench.csv").write_text("trial,dl_mm,phi_deg\n" + "\n".join(rows) + "\n", encoding="utf-8")
     anatomy = build_phantom("phantom-1")
     move = np.eye(4)
     move[:3, :3] = Rotation.from_euler("xyz", [20, -35, 110], degrees=True).as_matrix()
@@ -105,7 +106,7 @@ def run(out: Path) -> int:
         done = subprocess.run(["larynx-sim", *args.format(i="inputs").split()], cwd=out, capture_output=True)
         (out / f"{name}.stdout").write_bytes(done.stdout)
         (out / f"{name}.stderr").write_bytes(done.stderr)
-        (out / f"{name}.rc").write_text(f"{done.returncode}\n")
+        (out / f"{name}.rc").write_text(f"{done.returncode}\n", encoding="utf-8")
         print(f"{name:16s} exit {done.returncode}")
         failed += [name] if done.returncode else []
     return 1 if failed else 0
@@ -126,7 +127,8 @@ def same(a: Path, b: Path) -> bool:
     if strip(a) == strip(b):
         return True
     try:
-        return _without_timings(json.loads(a.read_text())) == _without_timings(json.loads(b.read_text()))
+        first, second = (json.loads(p.read_text(encoding="utf-8")) for p in (a, b))
+        return _without_timings(first) == _without_timings(second)
     except (UnicodeDecodeError, json.JSONDecodeError):
         return False
 

@@ -35,7 +35,7 @@ def _phantom_folder(name: str, folder: Path) -> None:
         f"# {name}: the built-in phantom's surfaces, written by `larynx-sim place` (no region labels)\n"
         f'units = "mm"\n\n# the phantom\'s own entry pose\nentry_point = {mm(anatomy.entry_point)}\n'
         f"tip_base = {mm(anatomy.entry_point + 10e-3 * anatomy.entry_direction)}\n"
-        f"initial_configuration = {toml_value([float(x) for x in anatomy.start_configuration])}\n")
+        f"initial_configuration = {toml_value([float(x) for x in anatomy.start_configuration])}\n", encoding="utf-8")
 
 
 def _placement_table(result, how_axis: str, params, wall_s: float) -> dict:

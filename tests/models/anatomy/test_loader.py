@@ -32,7 +32,7 @@ def make_folder(root: Path, toml: str = GOOD_TOML, cropped: bool = True,
                 scale: float = 1.0, name: str = "scanA") -> Path:
     folder = root / name
     folder.mkdir()
-    (folder / "anatomy.toml").write_text(toml)
+    (folder / "anatomy.toml").write_text(toml, encoding="utf-8")
     tissue = tube_mm()
     tissue.apply_scale(scale)
     tissue.export(str(folder / "tissue.stl"))
@@ -208,7 +208,7 @@ def test_folder_without_any_surface(tmp_path):
 
 
 def test_file_that_is_neither_mesh_nor_toml(tmp_path):
-    (tmp_path / "notes.txt").write_text("hi")
+    (tmp_path / "notes.txt").write_text("hi", encoding="utf-8")
     with pytest.raises(InputFileError, match=r"'.*notes.txt' is a file but not a mesh"):
         load_anatomy(str(tmp_path / "notes.txt"))
 

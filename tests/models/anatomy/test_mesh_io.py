@@ -71,7 +71,7 @@ def test_zero_area_faces_and_unreferenced_vertices_are_dropped(tmp_path):
     f = np.vstack([sphere.faces, [[n, n + 1, n + 2]], [[0, 0, 1]]])  # collinear, repeated
     lines = [f"v {x:.12g} {y:.12g} {z:.12g}" for x, y, z in v] + [f"f {a+1} {b+1} {c+1}" for a, b, c in f]
     path = tmp_path / "dirty.obj"
-    path.write_text("\n".join(lines) + "\n")
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
     mesh = load_mesh(path, "mm")
     assert len(mesh.faces) == len(sphere.faces)
     assert len(mesh.vertices) == len(sphere.vertices)
@@ -121,7 +121,7 @@ def test_directory(tmp_path):
 
 def test_unknown_suffix(tmp_path):
     path = tmp_path / "s.xyz"
-    path.write_text("1 2 3\n")
+    path.write_text("1 2 3\n", encoding="utf-8")
     with pytest.raises(InputFileError, match=r"has suffix '.xyz'; allowed: .stl, .obj, .ply"):
         load_mesh(path, "mm")
 
@@ -142,7 +142,7 @@ def test_truncated_binary_stl(tmp_path):
 
 
 def test_ascii_stl_without_a_complete_facet(tmp_path):
-    (tmp_path / "bad.stl").write_text("solid x\nfacet normal 0 0 1\nouter loop\nvertex 1 2\n")
+    (tmp_path / "bad.stl").write_text("solid x\nfacet normal 0 0 1\nouter loop\nvertex 1 2\n", encoding="utf-8")
     with pytest.raises(InputFileError, match=r"bad.stl' line 4: 'vertex 1 2' is not 'vertex x y z'"):
         load_mesh(tmp_path / "bad.stl", "mm")
 
@@ -154,7 +154,7 @@ def test_obj_that_is_binary_junk(tmp_path):
 
 
 def test_ply_that_is_not_a_ply(tmp_path):
-    (tmp_path / "bad.ply").write_text("hello world\n")
+    (tmp_path / "bad.ply").write_text("hello world\n", encoding="utf-8")
     with pytest.raises(InputFileError, match=r"bad.ply' could not be read as PLY: Not a ply file"):
         load_mesh(tmp_path / "bad.ply", "mm")
 
@@ -166,31 +166,31 @@ def test_binary_stl_shorter_than_its_header(tmp_path):
 
 
 def test_text_that_is_not_a_mesh(tmp_path):
-    (tmp_path / "notes.stl").write_text("these are my notes, not a mesh\n")
+    (tmp_path / "notes.stl").write_text("these are my notes, not a mesh\n", encoding="utf-8")
     with pytest.raises(InputFileError, match=r"notes.stl' is text but not an ASCII STL"):
         load_mesh(tmp_path / "notes.stl", "mm")
 
 
 def test_zero_faces(tmp_path):
-    (tmp_path / "points.obj").write_text("v 0 0 0\nv 30 0 0\nv 0 30 0\n")
+    (tmp_path / "points.obj").write_text("v 0 0 0\nv 30 0 0\nv 0 30 0\n", encoding="utf-8")
     with pytest.raises(InputFileError, match=r"points.obj' has no triangles \(zero faces\)"):
         load_mesh(tmp_path / "points.obj", "mm")
 
 
 def test_nan_vertices(tmp_path):
-    (tmp_path / "nan.obj").write_text("v 0 0 0\nv 30 0 0\nv nan 30 0\nf 1 2 3\n")
+    (tmp_path / "nan.obj").write_text("v 0 0 0\nv 30 0 0\nv nan 30 0\nf 1 2 3\n", encoding="utf-8")
     with pytest.raises(InputFileError, match=r"nan.obj' has 1 vertices with NaN or inf"):
         load_mesh(tmp_path / "nan.obj", "mm")
 
 
 def test_inf_vertices(tmp_path):
-    (tmp_path / "inf.obj").write_text("v 0 0 0\nv inf 0 0\nv 0 30 0\nf 1 2 3\n")
+    (tmp_path / "inf.obj").write_text("v 0 0 0\nv inf 0 0\nv 0 30 0\nf 1 2 3\n", encoding="utf-8")
     with pytest.raises(InputFileError, match=r"inf.obj' has 1 vertices with NaN or inf"):
         load_mesh(tmp_path / "inf.obj", "mm")
 
 
 def test_only_zero_area_faces(tmp_path):
-    (tmp_path / "flat.obj").write_text("v 0 0 0\nv 30 0 0\nv 60 0 0\nf 1 2 3\n")
+    (tmp_path / "flat.obj").write_text("v 0 0 0\nv 30 0 0\nv 60 0 0\nf 1 2 3\n", encoding="utf-8")
     with pytest.raises(InputFileError, match=r"flat.obj' has only zero-area faces"):
         load_mesh(tmp_path / "flat.obj", "mm")
 

@@ -136,7 +136,7 @@ def test_real_cropped_scans_close_into_walls(scan):
     from larynx_sim.models.anatomy.mesh_io import load_mesh
 
     cropped = load_mesh(SCANS / scan / "tissue_cropped.stl", "mm")
-    entry = np.array(tomllib.loads((SCANS / scan / "anatomy.toml").read_text())["entry_point"]) * 1e-3
+    entry = np.array(tomllib.loads((SCANS / scan / "anatomy.toml").read_text(encoding="utf-8"))["entry_point"]) * 1e-3
     wall = build_tissue_wall(cropped, entry, T)
     tm = as_trimesh(wall)
     assert tm.is_watertight and tm.is_winding_consistent

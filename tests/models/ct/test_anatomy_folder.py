@@ -19,7 +19,7 @@ def test_a_synthetic_neck_becomes_a_folder_every_command_reads(tmp_path):
     (tmp_path / "out").mkdir()
     write_anatomy_folder(tmp_path / "out", "neck", imported)
     anatomy = load_anatomy(str(tmp_path / "out"))
-    table = tomllib.loads((tmp_path / "out" / "anatomy.toml").read_text())
+    table = tomllib.loads((tmp_path / "out" / "anatomy.toml").read_text(encoding="utf-8"))
     assert table["source"]["sha256"] == imported.source["sha256"] and table["source"]["kind"] == "nrrd"
     assert -1000 < table["source"]["threshold_hu"] < 40 and "versions" in table["source"]
     assert len(table["airway"]["centerline_mm"]) == len(imported.axis.points)

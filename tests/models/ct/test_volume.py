@@ -31,7 +31,7 @@ def test_a_dicom_series_reads_like_the_nrrd_and_mixed_series_are_named(tmp_path)
 
 
 def test_not_an_image_and_a_2d_image_are_refused(tmp_path):
-    (tmp_path / "notes.nrrd").write_text("this is not an image\n")
+    (tmp_path / "notes.nrrd").write_text("this is not an image\n", encoding="utf-8")
     with pytest.raises(InputFileError, match="not an image"):
         read_ct(tmp_path / "notes.nrrd")
     with pytest.raises(InputFileError, match="2-D image"):

@@ -220,7 +220,7 @@ def test_cli_coverage_with_an_angled_fiber_names_its_files_by_slug(capsys, tmp_p
     header = table.splitlines()[2]  # after the title and the estimate note
     assert header.index("traditional_cm2") < header.index("angled:22.5_cm2")
     assert "steerable/traditional" not in header
-    document = json.loads((out / "coverage.json").read_text())
+    document = json.loads((out / "coverage.json").read_text(encoding="utf-8"))
     assert [r["fiber"] for r in document["runs"]] == ["angled:22.5", "traditional"]
     assert {r["fiber"] for r in document["summary"]} == {"angled:22.5", "traditional"}
 

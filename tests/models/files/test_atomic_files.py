@@ -72,7 +72,7 @@ def test_atomic_write_npz_round_trips(tmp_path):
 
 def test_a_folder_is_never_replaced_by_a_file(tmp_path):
     (tmp_path / "d").mkdir()
-    (tmp_path / "d" / "keep").write_text("x")
+    (tmp_path / "d" / "keep").write_text("x", encoding="utf-8")
     with pytest.raises(InputFileError, match="is a folder"):
         atomic_write_text(tmp_path / "d", "y")
     assert _names(tmp_path / "d") == ["keep"]
@@ -84,7 +84,7 @@ def test_a_folder_is_never_replaced_by_a_file(tmp_path):
     ("device", "is not a regular file"),
 ])
 def test_check_output_file_refuses(tmp_path, case, match):
-    (tmp_path / "FILE").write_text("x")
+    (tmp_path / "FILE").write_text("x", encoding="utf-8")
     path = {"folder": tmp_path, "under_a_file": tmp_path / "FILE" / "sub" / "T.json",
             "device": Path(os.devnull)}[case]
     with pytest.raises(InputFileError, match=match) as exc:
@@ -93,7 +93,7 @@ def test_check_output_file_refuses(tmp_path, case, match):
 
 
 def test_check_output_file_accepts_new_and_existing_files(tmp_path):
-    (tmp_path / "old.json").write_text("{}")
+    (tmp_path / "old.json").write_text("{}", encoding="utf-8")
     assert check_output_file(tmp_path / "old.json") == tmp_path / "old.json"
     assert check_output_file(tmp_path / "new" / "deeper" / "T.json") == tmp_path / "new" / "deeper" / "T.json"
     assert _names(tmp_path) == ["old.json"]  # the check creates nothing
@@ -113,8 +113,8 @@ def test_check_output_folder_accepts_new_empty_and_earlier_output(tmp_path):
     (tmp_path / "empty").mkdir()
     check_output_folder(tmp_path / "empty")
     (tmp_path / "earlier").mkdir()
-    (tmp_path / "earlier" / RUN_MARKER).write_text("")
-    (tmp_path / "earlier" / "coverage.json").write_text("{}")
+    (tmp_path / "earlier" / RUN_MARKER).write_text("", encoding="utf-8")
+    (tmp_path / "earlier" / "coverage.json").write_text("{}", encoding="utf-8")
     check_output_folder(tmp_path / "earlier")
     assert _names(tmp_path) == ["earlier", "empty"]
 
@@ -127,21 +127,21 @@ def test_check_output_folder_accepts_new_empty_and_earlier_output(tmp_path):
     ("root", "is the root folder"),
 ])
 def test_check_output_folder_refuses(tmp_path, case, match):
-    (tmp_path / "FILE").write_text("x")
+    (tmp_path / "FILE").write_text("x", encoding="utf-8")
     (tmp_path / "own").mkdir()
-    (tmp_path / "own" / "thesis.tex").write_text("mine")
+    (tmp_path / "own" / "thesis.tex").write_text("mine", encoding="utf-8")
     (tmp_path / "link").symlink_to(tmp_path / "nowhere")
     out = {"own": tmp_path / "own", "file": tmp_path / "FILE", "under_a_file": tmp_path / "FILE" / "sub",
            "dangling_link": tmp_path / "link", "root": Path("/")}[case]
     with pytest.raises(InputFileError, match=match):
         check_output_folder(out, "--out")
-    assert (tmp_path / "own" / "thesis.tex").read_text() == "mine"
+    assert (tmp_path / "own" / "thesis.tex").read_text(encoding="utf-8") == "mine"
 
 
 def test_files_arrive_together_with_the_marker(tmp_path):
     out = tmp_path / "deep" / "run"
     with staged_folder(out) as staging:
-        (staging / "a.txt").write_text("a")
+        (staging / "a.txt").write_text("a", encoding="utf-8")
         assert not out.exists() and staging.parent == out.parent
     assert _names(out) == sorted([RUN_MARKER, "a.txt"])
     assert _names(out.parent) == ["run"]
@@ -150,20 +150,21 @@ def test_files_arrive_together_with_the_marker(tmp_path):
 def test_a_second_run_replaces_the_first_whole(tmp_path):
     out = tmp_path / "run"
     with staged_folder(out) as staging:
-        (staging / "first.png").write_text("1")
-        (staging / "common.json").write_text("1")
+        (staging / "first.png").write_text("1", encoding="utf-8")
+        (staging / "common.json").write_text("1", encoding="utf-8")
     with staged_folder(out) as staging:
-        (staging / "common.json").write_text("2")
-    assert _names(out) == sorted([RUN_MARKER, "common.json"]) and (out / "common.json").read_text() == "2"
+        (staging / "common.json").write_text("2", encoding="utf-8")
+    assert _names(out) == sorted([RUN_MARKER, "common.json"])
+    assert (out / "common.json").read_text(encoding="utf-8") == "2"
     assert _names(tmp_path) == ["run"]
 
 
 def test_an_error_leaves_the_earlier_run_as_it_was(tmp_path):
     out = tmp_path / "run"
     with staged_folder(out) as staging:
-        (staging / "a.txt").write_text("a")
+        (staging / "a.txt").write_text("a", encoding="utf-8")
     with pytest.raises(RuntimeError), staged_folder(out) as staging:
-        (staging / "b.txt").write_text("b")
+        (staging / "b.txt").write_text("b", encoding="utf-8")
         raise RuntimeError("half way")
     assert _names(out) == sorted([RUN_MARKER, "a.txt"]) and _names(tmp_path) == ["run"]
     with pytest.raises(RuntimeError), staged_folder(tmp_path / "new"):
@@ -174,19 +175,19 @@ def test_an_error_leaves_the_earlier_run_as_it_was(tmp_path):
 def test_a_folder_of_the_users_that_appears_during_the_run_is_kept(tmp_path):
     out = tmp_path / "run"
     with pytest.raises(InputFileError, match="did not write"), staged_folder(out) as staging:
-        (staging / "a.txt").write_text("a")
+        (staging / "a.txt").write_text("a", encoding="utf-8")
         out.mkdir()
-        (out / "mine.txt").write_text("mine")
+        (out / "mine.txt").write_text("mine", encoding="utf-8")
     assert _names(out) == ["mine.txt"] and _names(tmp_path) == ["run"]
 
 
 def test_a_link_to_an_output_folder_keeps_pointing_at_the_new_run(tmp_path):
     real = tmp_path / "real"
     with staged_folder(real) as staging:
-        (staging / "old.txt").write_text("old")
+        (staging / "old.txt").write_text("old", encoding="utf-8")
     (tmp_path / "link").symlink_to(real)
     with staged_folder(tmp_path / "link") as staging:
-        (staging / "new.txt").write_text("new")
+        (staging / "new.txt").write_text("new", encoding="utf-8")
     assert (tmp_path / "link").is_symlink()
     assert _names(real) == sorted([RUN_MARKER, "new.txt"])
 
@@ -198,7 +199,7 @@ def test_abandoned_staging_of_a_dead_process_goes_a_live_ones_stays(tmp_path):
     other = tmp_path / f".run.notes-{_dead_pid()}-0123abcd"
     for folder in (dead, live, other):
         folder.mkdir()
-        (folder / "x").write_text("x")
+        (folder / "x").write_text("x", encoding="utf-8")
     with staged_folder(out) as staging:
-        (staging / "a.txt").write_text("a")
+        (staging / "a.txt").write_text("a", encoding="utf-8")
     assert not dead.exists() and live.exists() and other.exists()

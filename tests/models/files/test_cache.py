@@ -31,7 +31,7 @@ def test_empty_variables_fall_back_to_home(tmp_path, monkeypatch):
 
 
 def test_cache_path_that_is_a_file_is_refused(tmp_path, monkeypatch):
-    (tmp_path / "taken").write_text("x")
+    (tmp_path / "taken").write_text("x", encoding="utf-8")
     monkeypatch.setenv("LARYNX_SIM_CACHE", str(tmp_path / "taken" / "sub"))
     with pytest.raises(InputFileError, match=r"cache folder '.*taken/sub' cannot be created .*"
                                              r"set LARYNX_SIM_CACHE to a writable folder"):

@@ -6,7 +6,7 @@ from larynx_sim.models.files.input_files import parse_toml, read_text
 
 def test_read_text_names_the_file_and_what_it_is(tmp_path):
     good = tmp_path / "a.toml"
-    good.write_text("x = 1\n")
+    good.write_text("x = 1\n", encoding="utf-8")
     assert read_text(good, "design file") == "x = 1\n"
     with pytest.raises(InputFileError, match=r"design file '.*missing.toml' does not exist"):
         read_text(tmp_path / "missing.toml", "design file")

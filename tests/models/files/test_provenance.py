@@ -22,11 +22,13 @@ def test_versions_record_every_library_that_shapes_a_number():
 @pytest.mark.skipif(shutil.which("git") is None, reason="git not installed")
 def test_git_revision_names_the_checkout_and_whether_it_is_dirty():
     root = machine.Path(machine.__file__).resolve().parents[2]
-    inside = subprocess.run(["git", "-C", str(root), "rev-parse", "--show-toplevel"], capture_output=True, text=True)
+    inside = subprocess.run(["git", "-C", str(root), "rev-parse", "--show-toplevel"], capture_output=True, text=True,
+                            encoding="utf-8")
     if inside.returncode != 0 or machine.Path(inside.stdout.strip()).resolve() != root:
         assert git_revision() is None
         return
-    head = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True).stdout.strip()
+    head = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True,
+                          encoding="utf-8").stdout.strip()
     revision = git_revision()
     assert revision["commit"] == head and isinstance(revision["dirty"], bool)
 

@@ -74,7 +74,8 @@ def test_a_recoverable_strain_outside_0_to_20_pct_is_refused_in_one_line(value, 
 
 def test_file_values_are_millimetres_and_degrees(tmp_path):
     path = tmp_path / "d.toml"
-    path.write_text("[sheath]\nnotch_height_mm = 0.25\nprecurvature_deg = 5\n[fiber]\nbeam_divergence_deg = 60\n")
+    path.write_text("[sheath]\nnotch_height_mm = 0.25\nprecurvature_deg = 5\n[fiber]\nbeam_divergence_deg = 60\n",
+                    encoding="utf-8")
     with pytest.warns(DesignWarning, match="minimum bend radius is 5.34 mm"):  # taller notches bend tighter
         design = load_design(path)
     assert design.sheath.notch_height == pytest.approx(0.25e-3)
@@ -111,7 +112,7 @@ def test_bad_values_are_refused_with_value_and_allowed_range(table, match):
 
 def test_broken_and_missing_files(tmp_path):
     broken = tmp_path / "broken.toml"
-    broken.write_text("[sheath\nn_notches = ")
+    broken.write_text("[sheath\nn_notches = ", encoding="utf-8")
     with pytest.raises(InputFileError, match="not valid TOML"):
         load_design(broken)
     with pytest.raises(InputFileError, match="does not exist"):

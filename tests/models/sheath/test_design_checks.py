@@ -14,7 +14,7 @@ def test_the_papers_designs_raise_no_warning():
 
 def test_a_bend_past_180_deg_and_a_radius_under_the_fibers_are_warned(tmp_path):
     path = tmp_path / "d.toml"
-    path.write_text("[sheath]\nn_notches = 20\nnotch_height_mm = 0.25\nnotch_spacing_mm = 0.5\n")
+    path.write_text("[sheath]\nn_notches = 20\nnotch_height_mm = 0.25\nnotch_spacing_mm = 0.5\n", encoding="utf-8")
     with pytest.warns(DesignWarning) as record:
         load_design(path)
     text = [str(w.message) for w in record]
@@ -46,7 +46,7 @@ def test_strain_and_channel_are_decided_by_feasibility_not_warned():
 
 def test_a_plain_design_file_reads_silently(tmp_path):
     path = tmp_path / "d.toml"
-    path.write_text("[sheath]\nn_notches = 10\n")
+    path.write_text("[sheath]\nn_notches = 10\n", encoding="utf-8")
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         load_design(path)

@@ -58,7 +58,7 @@ def test_same_command_same_json(capsys):
 
 def test_bad_design_gives_one_line_and_exit_2(capsys, tmp_path):
     bad = tmp_path / "bad.toml"
-    bad.write_text("[sheath]\nnotch_width_mm = 2.0\n")
+    bad.write_text("[sheath]\nnotch_width_mm = 2.0\n", encoding="utf-8")
     code, out, err = run(capsys, "kinematics", "--design", str(bad))
     assert code == 2 and out == ""
     assert err.count("\n") == 1 and "notch_width_mm = 2" in err and "leave material" in err
@@ -66,7 +66,8 @@ def test_bad_design_gives_one_line_and_exit_2(capsys, tmp_path):
 
 def test_entry_point_prints_no_traceback(tmp_path):
     result = subprocess.run([sys.executable, "-m", "larynx_sim.sim.cli.main", "kinematics",
-                             "--design", str(tmp_path / "missing.toml")], capture_output=True, text=True)
+                             "--design", str(tmp_path / "missing.toml")], capture_output=True, text=True,
+                            encoding="utf-8")
     assert result.returncode == 2
     assert "Traceback" not in result.stderr and "does not exist" in result.stderr
 
@@ -135,7 +136,7 @@ def test_coverage_writes_every_output_and_repeats_itself(capsys, tmp_path, phant
     argv = ["coverage", "--anatomy", "phantom-1", "--configs", "80", "--rays", "100", "--seed", "4", "--quiet"]
     code, out, _ = run(capsys, *argv, "--workers", "1", "--out", str(tmp_path / "a"))
     assert code == 0 and "phantom-1" in out and "steerable/traditional" in out and "ventricles" in out
-    doc = json.loads((tmp_path / "a" / "coverage.json").read_text())
+    doc = json.loads((tmp_path / "a" / "coverage.json").read_text(encoding="utf-8"))
     assert set(doc) == {"summary", "runs", "parameters", "versions", "pictures"}
     pictures = doc["pictures"]
     assert sorted(pictures) == ["phantom-1_steerable.png", "phantom-1_traditional.png", "report.html"]
@@ -208,7 +209,7 @@ def test_a_second_coverage_run_replaces_the_folder_whole(capsys, tmp_path, monke
     assert sorted(p.name for p in out.iterdir()) == [RUN_MARKER, "coverage.csv", "coverage.json",
                                                     "phantom-1_steerable.ply", "report.html",
                                                     "summary.csv"]  # no old PNG
-    doc = json.loads((out / "coverage.json").read_text())
+    doc = json.loads((out / "coverage.json").read_text(encoding="utf-8"))
     assert [r["seed"] for r in doc["runs"]] == [2] and doc["parameters"]["seeds"] == [2]
     assert doc["pictures"] == {"phantom-1_steerable.png": {
         "written": False, "reason": "offscreen rendering is unavailable (GL backend egl): test"},
@@ -237,9 +238,10 @@ def test_the_library_writes_the_folder_the_cli_writes(capsys, tmp_path, monkeypa
     for name in names:
         if name != "coverage.json":
             assert (cli / name).read_bytes() == (lib / name).read_bytes(), name
-    written = json.loads((lib / "coverage.json").read_text())
+    written = json.loads((lib / "coverage.json").read_text(encoding="utf-8"))
     assert written == document
-    assert _without_timings(written) == _without_timings(json.loads((cli / "coverage.json").read_text()))
+    from_cli = json.loads((cli / "coverage.json").read_text(encoding="utf-8"))
+    assert _without_timings(written) == _without_timings(from_cli)
     assert _without_timings(json.loads(out)) == _without_timings(written)
 
 
@@ -286,9 +288,9 @@ def test_bad_out_is_one_line_exit_2_before_the_computation(capsys, tmp_path, mon
     module, name = computation.rsplit(".", 1)
     monkeypatch.setattr(importlib.import_module(module), name, _must_not_run)
     monkeypatch.chdir(tmp_path)
-    (tmp_path / "FILE").write_text("x")
+    (tmp_path / "FILE").write_text("x", encoding="utf-8")
     (tmp_path / "OWN").mkdir()
-    (tmp_path / "OWN" / "mine.txt").write_text("mine")
+    (tmp_path / "OWN" / "mine.txt").write_text("mine", encoding="utf-8")
     code, out, err = run(capsys, *argv)
     assert code == 2 and out == "" and err.count("\n") == 1 and message in err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["FILE", "OWN"]
@@ -404,7 +406,7 @@ def test_importing_the_cli_leaves_the_environment_alone():
             "assert dict(os.environ) == before, set(os.environ.items()) ^ set(before.items()); "
             "cli.main(['kinematics']); print(os.environ.get('MUJOCO_GL'))")
     env = {k: v for k, v in os.environ.items() if k != "MUJOCO_GL"}
-    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, encoding="utf-8")
     assert result.returncode == 0, result.stderr
     assert result.stdout.strip().splitlines()[-1] == "egl"  # main() chose the backend
 
@@ -412,7 +414,7 @@ def test_importing_the_cli_leaves_the_environment_alone():
 def test_a_bad_mujoco_gl_is_bad_input_not_our_failure(tmp_path):
     env = {**os.environ, "MUJOCO_GL": "bogus"}
     result = subprocess.run([sys.executable, "-m", "larynx_sim.sim.cli.main", "kinematics", "--compare-sim"],
-                            capture_output=True, text=True, env=env, cwd=tmp_path)
+                            capture_output=True, text=True, env=env, cwd=tmp_path, encoding="utf-8")
     assert result.returncode == 2 and result.stdout == ""
     assert result.stderr.count("\n") == 1 and "MUJOCO_GL: bogus" in result.stderr and "egl" in result.stderr
     assert "internal error" not in result.stderr
@@ -421,7 +423,7 @@ def test_a_bad_mujoco_gl_is_bad_input_not_our_failure(tmp_path):
 def test_the_command_line_starts_without_mujoco_or_plotly():
     code = ("import sys; from larynx_sim.sim.cli.main import build_parser; build_parser(); "
             "print(sorted(m for m in ('mujoco', 'plotly') if m in sys.modules))")
-    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, encoding="utf-8")
     assert result.stdout.strip() == "[]"
 
 
@@ -430,7 +432,7 @@ def test_a_failing_review_page_keeps_the_runs(capsys, tmp_path, monkeypatch, pha
     from larynx_sim.sim.review import page as report
 
     def broken_page(folder, *args, **kwargs):
-        (Path(folder) / "report.html").write_text("half a page")
+        (Path(folder) / "report.html").write_text("half a page", encoding="utf-8")
         raise ValueError("plotly broke")
 
     monkeypatch.setattr(coverage_picture, "render_coverage_png", _fake_picture)
@@ -438,7 +440,7 @@ def test_a_failing_review_page_keeps_the_runs(capsys, tmp_path, monkeypatch, pha
     out = tmp_path / "cov"
     code, _, err = run(capsys, *SMALL, "--seed", "1", "--out", str(out))
     assert code == 0
-    doc = json.loads((out / "coverage.json").read_text())
+    doc = json.loads((out / "coverage.json").read_text(encoding="utf-8"))
     assert doc["runs"] and doc["pictures"]["report.html"]["written"] is False
     assert "ValueError: plotly broke" in doc["pictures"]["report.html"]["reason"]
     assert not (out / "report.html").exists() and (out / "phantom-1_steerable.ply").exists()
@@ -465,10 +467,11 @@ def test_version_is_pyprojects_and_written_nowhere_else(capsys):
     from larynx_sim.models.files.provenance import versions
     from tests.paths import ROOT
 
-    declared = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["version"]
+    declared = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))["project"]["version"]
     with pytest.raises(SystemExit) as stop:
         main(["--version"])
     assert stop.value.code == 0 and capsys.readouterr().out.strip() == f"larynx-sim {declared}"
     assert versions()["larynx_sim"] == declared
     sources = [p for top in ("models", "sim", "analysis") for p in (ROOT / top).rglob("*.py")]
-    assert not [p for p in sources if f'"{declared}"' in p.read_text() or f"'{declared}'" in p.read_text()]
+    texts = {p: p.read_text(encoding="utf-8") for p in sources}
+    assert not [p for p, text in texts.items() if f'"{declared}"' in text or f"'{declared}'" in text]

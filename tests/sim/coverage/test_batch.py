@@ -122,8 +122,8 @@ def test_pool_workers_end_within_seconds_of_a_sigkilled_parent(tmp_path):
     import time
 
     script = tmp_path / "parent.py"
-    script.write_text(_ORPHAN_SCRIPT)
-    parent = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True)
+    script.write_text(_ORPHAN_SCRIPT, encoding="utf-8")
+    parent = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True, encoding="utf-8")
     try:
         workers = [int(p) for p in parent.stdout.readline().split()]
         assert len(workers) == 2
@@ -142,7 +142,7 @@ def test_pool_workers_end_within_seconds_of_a_sigkilled_parent(tmp_path):
 def _running(pid: int) -> bool:
     """Whether `pid` runs (a zombie, dead but not yet reaped by init, does not)."""
     try:
-        with open(f"/proc/{pid}/stat") as handle:
+        with open(f"/proc/{pid}/stat", encoding="utf-8") as handle:
             return handle.read().split(") ")[-1][0] != "Z"
     except FileNotFoundError:
         return False
@@ -162,6 +162,6 @@ def test_the_output_folder_s_maps_and_json_carry_the_incidence_and_the_estimate(
     run, stored = batch.runs[0], read_coverage_map(tmp_path / "out" / "phantom-1_steerable.ply")
     np.testing.assert_array_equal(stored.configs, run.configs_reached)
     np.testing.assert_array_equal(stored.counted, run.incidence)
-    estimate = json.loads((tmp_path / "out" / "coverage.json").read_text())["runs"][0]["estimate"]
+    estimate = json.loads((tmp_path / "out" / "coverage.json").read_text(encoding="utf-8"))["runs"][0]["estimate"]
     assert estimate["witnessed_cm2"] == pytest.approx(batch.records[0]["area_cm2"], abs=1e-5)
     assert estimate["units"] == 120 and set(estimate) >= {"iid", "extrapolation", "sample_coverage"}

@@ -57,7 +57,7 @@ def _phantom_frame():
 
 def _write_csv(path, columns, rows):
     lines = [",".join(columns)] + [",".join(repr(float(v)) for v in row) for row in rows]
-    path.write_text("\n".join(lines) + "\n")
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
     return str(path)
 
 
@@ -124,7 +124,7 @@ def test_table_output_and_bounds_warning(anatomy, tmp_path, capsys):
     poses = _write_csv(tmp_path / "p.csv", TIP_COLUMNS, [[0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
                                                         [500.0, 0.0, 0.0, 1.0, 0.0, 0.0]])
     registration = tmp_path / "T.json"
-    registration.write_text(json.dumps({"matrix": np.eye(4).tolist()}))
+    registration.write_text(json.dumps({"matrix": np.eye(4).tolist()}), encoding="utf-8")
     assert main(["phantom", "--anatomy", "phantom-1", "--registration", str(registration), "--tip-poses", poses,
                  "--rays", "50", "--out", str(tmp_path / "o")]) == 0
     out, err = capsys.readouterr()
@@ -156,7 +156,7 @@ def test_bad_input_exits_2_with_one_line(tmp_path, capsys, case, match):
     poses = _write_csv(tmp_path / "p.csv", columns, [row])
     registration = tmp_path / "T.json"
     if case != "missing_registration":
-        registration.write_text(json.dumps({"matrix": matrix.tolist()}))
+        registration.write_text(json.dumps({"matrix": matrix.tolist()}), encoding="utf-8")
     code = main(["phantom", "--anatomy", "phantom-1", "--registration", str(registration), "--tip-poses", poses,
                  "--out", str(tmp_path / "o"), *extra])
     out, err = capsys.readouterr()

@@ -10,7 +10,8 @@ from tests.paths import ROOT
 
 
 def _guide_example() -> str:
-    section = ROOT.joinpath("docs", "guides", "python.md").read_text().split("## A coverage batch", 1)[1]
+    guide = ROOT.joinpath("docs", "guides", "python.md").read_text(encoding="utf-8")
+    section = guide.split("## A coverage batch", 1)[1]
     return re.search(r"```python\n(.*?)```", section, re.S).group(1)
 
 

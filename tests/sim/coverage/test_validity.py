@@ -6,7 +6,7 @@ import numpy as np
 import trimesh
 
 from larynx_sim.models.anatomy.surfaces import TriangleMesh
-from larynx_sim.models.anatomy.tissue_volume import build_tissue_volume
+from larynx_sim.models.collision.tissue_volume import build_tissue_volume
 from larynx_sim.models.endoscope.endoscope_kinematics import EndoscopeKinematics
 from larynx_sim.models.endoscope.endoscope_spec import EndoscopeDesign
 from larynx_sim.models.sheath.design import LAB_DESIGN

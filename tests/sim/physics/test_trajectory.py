@@ -137,7 +137,7 @@ def test_shipped_scan_loads_by_name_and_by_path(tmp_path):
     assert traj.name == "phantom-scan" and traj.duration == pytest.approx(10.0)
     assert not np.isnan(traj.values[0]).any()  # the first keyframe pins every degree of freedom
     path = tmp_path / "mine.csv"
-    path.write_text(CSV)
+    path.write_text(CSV, encoding="utf-8")
     assert load_trajectory(path).times.tolist() == [0.0, 2.0, 3.0]
     with pytest.raises(InputFileError, match="does not exist"):
         load_trajectory(tmp_path / "missing.toml")

@@ -34,7 +34,7 @@ def test_the_old_pose_is_commented_and_the_new_one_read():
 
 @pytest.mark.skipif(not (SCANS / "larynx5_c2").is_dir(), reason="needs ../shared/data/larynx")
 def test_a_shared_anatomy_toml_keeps_its_comments():
-    text = (SCANS / "larynx5_c2" / "anatomy.toml").read_text()
+    text = (SCANS / "larynx5_c2" / "anatomy.toml").read_text(encoding="utf-8")
     new = rewrite_pose(text, [0, 0, 0], [0, 0, -1], [0] * 6, {"method": "x"}, "before:")
     assert all(line in new for line in text.splitlines() if line.startswith("#"))
     assert tomllib.loads(new)["tip_base"] == [0.0, 0.0, -1.0]

@@ -137,7 +137,7 @@ def test_region_and_face_files_select_the_same_faces(phantom, tmp_path):
     assert len(region.faces) == np.count_nonzero(phantom.scored_regions == phantom.region_names.index("ventricles"))
     patch = target_from_point(phantom.scored, VENTRICLE, 1.0)
     csv_path = tmp_path / "faces.csv"
-    csv_path.write_text("face,note\n" + "".join(f"{f},x\n" for f in patch.faces[::-1]))
+    csv_path.write_text("face,note\n" + "".join(f"{f},x\n" for f in patch.faces[::-1]), encoding="utf-8")
     assert np.array_equal(target_from_file(phantom.scored, csv_path).faces, patch.faces)
     ply_path = tmp_path / "faces.ply"
     sub = trimesh.Trimesh(phantom.scored.vertices * 1e3, phantom.scored.faces[patch.faces], process=False)
@@ -147,10 +147,10 @@ def test_region_and_face_files_select_the_same_faces(phantom, tmp_path):
     moved.export(ply_path)
     with pytest.raises(ParameterError, match="match no face"):
         target_from_file(phantom.scored, ply_path)
-    csv_path.write_text("face\n")
+    csv_path.write_text("face\n", encoding="utf-8")
     with pytest.raises(ParameterError, match="selection is empty"):
         target_from_file(phantom.scored, csv_path)
-    csv_path.write_text("index\n3\n")
+    csv_path.write_text("index\n3\n", encoding="utf-8")
     with pytest.raises(InputFileError, match="'face' column"):
         target_from_file(phantom.scored, csv_path)
 
@@ -187,7 +187,7 @@ def _exit_code(argv) -> int:
 
 def test_empty_selection_and_region_on_a_scan_without_regions_are_refused(capsys, tmp_path):
     empty = tmp_path / "none.csv"
-    empty.write_text("face\n")
+    empty.write_text("face\n", encoding="utf-8")
     assert main(["reach", "--faces", str(empty)]) == 2
     assert "selection is empty" in capsys.readouterr().err
     mesh = tmp_path / "tube.stl"
@@ -214,7 +214,7 @@ def test_same_seed_same_json_and_the_folder_it_writes(capsys, tmp_path):
     assert main([*argv, "--out", str(out)]) == 0  # the same run again, the table and the folder
     table = capsys.readouterr().out
     assert "steerable     yes" in table and "motor turns: translation" in table
-    written = json.loads((out / "reach.json").read_text())
+    written = json.loads((out / "reach.json").read_text(encoding="utf-8"))
     written.pop("timings_s")
     stills = written.pop("stills")
     assert json.dumps(written) == json.dumps(printed)  # same seed, same bytes

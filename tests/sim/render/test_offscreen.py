@@ -157,7 +157,7 @@ except offscreen.RenderError as exc:
 
 def _run_fresh(env: dict) -> str:
     result = subprocess.run([sys.executable, "-c", _IMPORT_AND_RENDER], env=env, capture_output=True, text=True,
-                            timeout=120)
+                            timeout=120, encoding="utf-8")
     assert result.returncode == 0, result.stderr
     return result.stdout
 

@@ -69,8 +69,8 @@ def coverage_folder(tmp_path_factory):
 
 
 def test_coverage_writes_the_page_whose_table_is_coverage_json(coverage_folder):
-    html = (coverage_folder / "report.html").read_text()
-    document = json.loads((coverage_folder / "coverage.json").read_text())
+    html = (coverage_folder / "report.html").read_text(encoding="utf-8")
+    document = json.loads((coverage_folder / "coverage.json").read_text(encoding="utf-8"))
     rows = tables_of(html)["coverage-table"]
     assert len(rows) == len(document["summary"]) == 14  # 2 fibers x (whole surface + 6 regions)
     for row, expected in zip(rows, document["summary"]):
@@ -93,13 +93,13 @@ def test_coverage_writes_the_page_whose_table_is_coverage_json(coverage_folder):
 
 def test_the_page_is_the_same_for_the_same_folder(coverage_folder):
     kind, html, _ = report_html(coverage_folder)
-    assert kind == "coverage" and html == (coverage_folder / "report.html").read_text()
+    assert kind == "coverage" and html == (coverage_folder / "report.html").read_text(encoding="utf-8")
 
 
 def test_without_checkpoints_the_convergence_plot_shows_the_run_s_end_and_its_extrapolation(coverage_folder):
     from larynx_sim.analysis.report.figures import convergence_figure, extrapolated_curve
 
-    document = json.loads((coverage_folder / "coverage.json").read_text())
+    document = json.loads((coverage_folder / "coverage.json").read_text(encoding="utf-8"))
     for run in document["runs"]:
         del run["convergence"]
     text = "".join(coverage_body(document, None, []))
@@ -131,14 +131,14 @@ def test_no_report_skips_the_page(tmp_path, capsys):
     (["report", "{tmp}", "--max-faces", "10"], "--max-faces 10 is not allowed"),
 ])
 def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys, argv, message):
-    (tmp_path / "coverage.json").write_text("[]") if "--max-faces" in argv else None
+    (tmp_path / "coverage.json").write_text("[]", encoding="utf-8") if "--max-faces" in argv else None
     assert main([a.format(tmp=tmp_path) for a in argv]) == 2
     err = capsys.readouterr().err
     assert err.startswith("larynx-sim report: error:") and message in err and err.count("\n") == 1
 
 
 def test_a_broken_document_is_bad_input(tmp_path, capsys):
-    (tmp_path / "coverage.json").write_text('{"runs": []}')
+    (tmp_path / "coverage.json").write_text('{"runs": []}', encoding="utf-8")
     assert main(["report", str(tmp_path)]) == 2
     assert "lacks what a coverage document holds" in capsys.readouterr().err
 
@@ -147,7 +147,7 @@ def test_the_page_inlines_its_own_plotly_build_once_not_pip_s_full_one(coverage_
     from plotly.offline import get_plotlyjs
 
     code, traces = plotly_bundle()
-    html = (coverage_folder / "report.html").read_text()
+    html = (coverage_folder / "report.html").read_text(encoding="utf-8")
     assert html.count(code) == 1 and get_plotlyjs()[:2000] not in html
     assert traces == {"scatter", "bar", "mesh3d"} and len(code) < 2_500_000 < len(get_plotlyjs())
 
@@ -156,7 +156,7 @@ def test_the_bundle_s_build_script_names_the_manifest_s_traces():
     build = ROOT / "tools" / "plotly-bundle" / "build.js"
     if not build.is_file():
         pytest.skip("tools/plotly-bundle is not in this tree")
-    listed = re.search(r"const TRACES = \[([^\]]*)\]", build.read_text()).group(1)
+    listed = re.search(r"const TRACES = \[([^\]]*)\]", build.read_text(encoding="utf-8")).group(1)
     assert set(re.findall(r"'(\w+)'", listed)) == plotly_bundle()[1]
 
 
@@ -173,7 +173,8 @@ def test_an_altered_bundle_is_our_failure(tmp_path, monkeypatch):
     assets = tmp_path / "assets"
     assets.mkdir()
     real = resources.files("larynx_sim.analysis") / "assets"
-    (assets / "plotly-report.json").write_text((real / "plotly-report.json").read_text())
+    (assets / "plotly-report.json").write_text((real / "plotly-report.json").read_text(encoding="utf-8"),
+                                               encoding="utf-8")
     (assets / "plotly-report.min.js").write_bytes((real / "plotly-report.min.js").read_bytes() + b"//")
     monkeypatch.setattr(report_page.resources, "files", lambda _: tmp_path)
     plotly_bundle.cache_clear()
@@ -184,7 +185,7 @@ def test_an_altered_bundle_is_our_failure(tmp_path, monkeypatch):
         with pytest.raises(InternalError, match="cannot be read"):
             plotly_bundle()
         (assets / "plotly-report.min.js").write_bytes((real / "plotly-report.min.js").read_bytes())
-        (assets / "plotly-report.json").write_text("[]")
+        (assets / "plotly-report.json").write_text("[]", encoding="utf-8")
         with pytest.raises(InternalError, match="cannot be read"):
             plotly_bundle()
     finally:
@@ -251,15 +252,15 @@ def sweep_folder(tmp_path_factory):
     study = root / "tiny.toml"
     study.write_text('[study]\nname = "tiny"\nprotocol = "paper"\nconfigs = 60\nrays = 20\nseeds = 1\n'
                      'fibers = ["steerable"]\nanatomies = ["phantom-1"]\n\n[grid]\n"sheath.n_notches" = [10, 12]\n'
-                     '"sheath.notch_width_mm" = [1.0]\n')
+                     '"sheath.notch_width_mm" = [1.0]\n', encoding="utf-8")
     out = root / "out"
     assert main(["sweep", str(study), "--out", str(out), "--workers", "1", "--quiet"]) == 0
     return out
 
 
 def test_sweep_page_links_each_design_to_its_toml(sweep_folder):
-    html = (sweep_folder / "report.html").read_text()
-    document = json.loads((sweep_folder / "sweep.json").read_text())
+    html = (sweep_folder / "report.html").read_text(encoding="utf-8")
+    document = json.loads((sweep_folder / "sweep.json").read_text(encoding="utf-8"))
     rows = tables_of(html)["sweep-table"]
     assert [r[0][0] for r in rows] == [d["label"] for d in document["designs"]]
     for row, design in zip(rows, document["designs"]):
@@ -295,7 +296,7 @@ def _stored_states(folder, key: str, max_faces: int) -> np.ndarray:
     from larynx_sim.sim.review.page import MAX_FACES
     from larynx_sim.sim.scene.builder import SceneDescription, load_scene_anatomy
 
-    entry = json.loads((folder / "jobs" / f"{key}.json").read_text())
+    entry = json.loads((folder / "jobs" / f"{key}.json").read_text(encoding="utf-8"))
     scored = load_scene_anatomy(SceneDescription(anatomy=entry["record"]["anatomy_source"])).scored
     states = face_states(*map_masks(entry["map"]))
     assert len(states) == entry["map"]["faces"] == len(scored.faces)
@@ -305,8 +306,8 @@ def _stored_states(folder, key: str, max_faces: int) -> np.ndarray:
 def test_sweep_page_shows_each_design_s_map_from_its_row_and_points(sweep_folder):
     import re
 
-    html = (sweep_folder / "report.html").read_text()
-    document = json.loads((sweep_folder / "sweep.json").read_text())
+    html = (sweep_folder / "report.html").read_text(encoding="utf-8")
+    document = json.loads((sweep_folder / "sweep.json").read_text(encoding="utf-8"))
     buttons = _map_buttons(html)
     row_links = re.findall(r'data-map="(map-\d+)"', html)
     assert len(buttons) == len(row_links) == len(document["designs"]) == 2  # one map per design (one anatomy)
@@ -324,13 +325,14 @@ def test_sweep_page_shows_each_design_s_map_from_its_row_and_points(sweep_folder
 def test_old_entries_without_a_map_say_no_map_and_resume_keeps_sweep_json(sweep_folder, tmp_path, capsys):
     out = tmp_path / "old"
     shutil.copytree(sweep_folder, out)
-    document = json.loads((out / "sweep.json").read_text())
+    document = json.loads((out / "sweep.json").read_text(encoding="utf-8"))
     old_key = next(j["key"] for j in document["jobs"] if j["design"] == document["designs"][1]["label"])
     for path in (out / "jobs").glob("*.json"):  # the second design's jobs as an earlier larynx-sim wrote them
-        entry = json.loads(path.read_text())
+        entry = json.loads(path.read_text(encoding="utf-8"))
         assert set(entry) == {"key", "job", "record", "map"} and "map" not in entry["record"]
         if entry["key"] == old_key:
-            path.write_text(json.dumps({k: v for k, v in entry.items() if k != "map"}, indent=1) + "\n")
+            path.write_text(json.dumps({k: v for k, v in entry.items() if k != "map"}, indent=1) + "\n",
+                            encoding="utf-8")
     _, html, notes = report_html(out)
     rows = tables_of(html)["sweep-table"]
     assert [r[-1][0] for r in rows] == ["map", "no map"]
@@ -344,32 +346,34 @@ def test_old_entries_without_a_map_say_no_map_and_resume_keeps_sweep_json(sweep_
             return {k: without_timings(v) for k, v in value.items() if not k.endswith("_s")}
         return [without_timings(v) for v in value] if isinstance(value, list) else value
 
-    again = json.loads((out / "sweep.json").read_text())
-    assert without_timings(again) == without_timings(document) and "map" not in (out / "sweep.json").read_text()
+    again = json.loads((out / "sweep.json").read_text(encoding="utf-8"))
+    assert without_timings(again) == without_timings(document)
+    assert "map" not in (out / "sweep.json").read_text(encoding="utf-8")
     assert (out / "sweep.csv").read_bytes() == (sweep_folder / "sweep.csv").read_bytes()
-    assert "map" not in json.loads((out / "jobs" / f"{old_key}.json").read_text())
+    assert "map" not in json.loads((out / "jobs" / f"{old_key}.json").read_text(encoding="utf-8"))
 
 
 def test_phantom_page_shows_its_numbers_and_tip_poses(tmp_path):
     poses = tmp_path / "p.csv"
-    poses.write_text("x_mm,y_mm,z_mm,dx,dy,dz\n0.0,4.0,-2.0,0.0,1.0,0.0\n0.0,-4.0,-2.0,0.0,-1.0,0.0\n")
+    poses.write_text("x_mm,y_mm,z_mm,dx,dy,dz\n0.0,4.0,-2.0,0.0,1.0,0.0\n0.0,-4.0,-2.0,0.0,-1.0,0.0\n",
+                     encoding="utf-8")
     registration = tmp_path / "T.json"
-    registration.write_text(json.dumps({"matrix": np.eye(4).tolist()}))
+    registration.write_text(json.dumps({"matrix": np.eye(4).tolist()}), encoding="utf-8")
     out = tmp_path / "ph"
     assert main(["phantom", "--anatomy", "phantom-1", "--registration", str(registration), "--tip-poses",
                  str(poses), "--rays", "50", "--out", str(out)]) == 0
     result = write_report(out)
     assert result.kind == "phantom"
-    document = json.loads((out / "phantom.json").read_text())
-    rows = tables_of(result.path.read_text())["phantom-table"]
+    document = json.loads((out / "phantom.json").read_text(encoding="utf-8"))
+    rows = tables_of(result.path.read_text(encoding="utf-8"))["phantom-table"]
     assert [float(r[1][1]) for r in rows] == ([r["area_cm2"] for r in document["regions"].values()]
                                               + [document["area_cm2"]])
-    html = result.path.read_text()
+    html = result.path.read_text(encoding="utf-8")
     assert '"name":"tip poses"' in html and "tip poses drawn" not in html
     # a long tracked run is thinned on the page, not in the numbers
-    header, *lines = (out / "tip_poses_mesh.csv").read_text().splitlines()
-    (out / "tip_poses_mesh.csv").write_text("\n".join([header] + lines * 750) + "\n")
-    thinned = write_report(out).path.read_text()
+    header, *lines = (out / "tip_poses_mesh.csv").read_text(encoding="utf-8").splitlines()
+    (out / "tip_poses_mesh.csv").write_text("\n".join([header] + lines * 750) + "\n", encoding="utf-8")
+    thinned = write_report(out).path.read_text(encoding="utf-8")
     assert "1000 of the 1500 tip poses drawn" in thinned
     assert len(thinned) - len(html) < 1_000_000  # about 0.8 KB an arrow
 
@@ -400,11 +404,11 @@ def test_any_fiber_is_listed_and_maps_are_found_by_their_slug(coverage_folder, t
     its map button; no steerable/traditional ratio without the steerable fiber."""
     folder = tmp_path / "angled"
     shutil.copytree(coverage_folder, folder)
-    document = json.loads((folder / "coverage.json").read_text())
+    document = json.loads((folder / "coverage.json").read_text(encoding="utf-8"))
     del document["pictures"]
     for entry in document["runs"] + document["summary"]:
         entry["fiber"] = "angled:30" if entry["fiber"] == "steerable" else entry["fiber"]
-    (folder / "coverage.json").write_text(json.dumps(document))
+    (folder / "coverage.json").write_text(json.dumps(document), encoding="utf-8")
     (folder / "phantom-1_steerable.ply").rename(folder / "phantom-1_angled30.ply")
     _, html, notes = report_html(folder)
     fibers = {row[2][0] for row in tables_of(html)["coverage-table"]}
@@ -485,7 +489,7 @@ def test_the_page_loads_without_errors_and_the_3d_view_draws(browser_page):
 @needs_chromium
 def test_the_table_shows_coverage_json_s_numbers(browser_page):
     out, browser, _ = browser_page
-    document = json.loads((out / "coverage.json").read_text())
+    document = json.loads((out / "coverage.json").read_text(encoding="utf-8"))
     rows = browser.evaluate(TABLE_ROWS)
     assert len(rows) == len(document["summary"])
     keys = ("area_cm2_mean", "area_cm2_std", "laser_cm2_mean", "paper_cm2_mean", "strict_cm2_mean",
@@ -533,7 +537,7 @@ def test_the_bench_s_main_job_and_reference_page(tmp_path):
     assert [(j.description.anatomy, j.description.instrument, j.params.protocol) for j in jobs] == [
         ("phantom-1", "traditional", "paper"), ("phantom-1", "steerable", "paper"),
         ("phantom-2", "traditional", "paper"), ("phantom-2", "steerable", "paper")]
-    html = reference_page(tmp_path / "reference.html").read_text()
+    html = reference_page(tmp_path / "reference.html").read_text(encoding="utf-8")
     assert html.count(plotly_bundle()[0]) == 1 and html.count('class="plotly-graph-div"') == 1
     assert '"type":"mesh3d"' in html and 'id="reference"' in html
 
@@ -548,16 +552,16 @@ def test_a_browser_that_fails_to_start_leaves_no_process(tmp_path, monkeypatch):
 
     pids = tmp_path / "pids"
     fake = tmp_path / "chromium"
-    fake.write_text(f"#!/bin/sh\nsleep 60 &\necho $$ $! > {pids}\nwait\n")
+    fake.write_text(f"#!/bin/sh\nsleep 60 &\necho $$ $! > {pids}\nwait\n", encoding="utf-8")
     fake.chmod(fake.stat().st_mode | stat.S_IEXEC)
     monkeypatch.setattr(report_browser, "START_TIMEOUT_S", 1.0)
     with pytest.raises(InternalError, match="no DevTools port"):
         with HeadlessChromium(executable=str(fake)):
             pass
     time.sleep(0.2)
-    for pid in map(int, pids.read_text().split()):
+    for pid in map(int, pids.read_text(encoding="utf-8").split()):
         try:  # gone, or a zombie that only waits for init to reap it
-            state = (Path("/proc") / str(pid) / "stat").read_text().rsplit(")", 1)[1].split()[0]
+            state = (Path("/proc") / str(pid) / "stat").read_text(encoding="utf-8").rsplit(")", 1)[1].split()[0]
         except FileNotFoundError:
             continue
         assert state == "Z", f"process {pid} of the failed browser is still running ({state})"
@@ -565,7 +569,7 @@ def test_a_browser_that_fails_to_start_leaves_no_process(tmp_path, monkeypatch):
 
 @needs_chromium
 def test_a_row_s_map_link_shows_that_design_s_map_in_the_browser(sweep_folder):
-    html = (sweep_folder / "report.html").read_text()
+    html = (sweep_folder / "report.html").read_text(encoding="utf-8")
     buttons = _map_buttons(html)
     with HeadlessChromium(width=1200, height=900) as browser:
         load = browser.open(sweep_folder / "report.html")
@@ -576,7 +580,7 @@ def test_a_row_s_map_link_shows_that_design_s_map_in_the_browser(sweep_folder):
         assert active == "map-1" and browser.errors() == []
         states = buttons["map-1"][1]
         assert drawn == [int(s) for s in states[states > 0]]
-        label = json.loads((sweep_folder / "sweep.json").read_text())["designs"][0]["label"]
+        label = json.loads((sweep_folder / "sweep.json").read_text(encoding="utf-8"))["designs"][0]["label"]
         browser.evaluate("document.getElementById('pareto-plot').emit('plotly_click', "
                          f"{{points: [{{customdata: {json.dumps(label)}}}]}})")
         assert browser.evaluate("[document.querySelector('#tissue-map-runs button.active').id, location.hash]") == [
@@ -593,7 +597,8 @@ def test_a_sweep_whose_page_fails_keeps_its_results(tmp_path, monkeypatch, capsy
     monkeypatch.setattr(report, "write_report", broken_page)
     study = tmp_path / "tiny.toml"
     study.write_text('[study]\nname = "tiny"\nprotocol = "paper"\nconfigs = 60\nrays = 20\nseeds = 1\n'
-                     'fibers = ["steerable"]\nanatomies = ["phantom-1"]\n\n[grid]\n"sheath.n_notches" = [10]\n')
+                     'fibers = ["steerable"]\nanatomies = ["phantom-1"]\n\n[grid]\n"sheath.n_notches" = [10]\n',
+                     encoding="utf-8")
     out = tmp_path / "out"
     assert main(["sweep", str(study), "--out", str(out), "--workers", "1", "--quiet"]) == 0
     err = capsys.readouterr().err

@@ -83,7 +83,8 @@ def test_scan_start_keyframes_touch_no_tissue(scan_scenes, instrument):
     assert deepest_start_contact(scan_scenes[instrument]) <= HULL_TOLERANCE
 
 
-@pytest.mark.skipif(not (SCANS / "larynx2_c2").is_dir(), reason="shared scans not present")
+@pytest.mark.skipif(not SLOW or not (SCANS / "larynx2_c2").is_dir(),
+                    reason="larynx2_c2's hulls take 90 s cold: set LARYNX_SIM_SLOW_TESTS=1")
 def test_table_ii_larynx_start_touches_no_tissue():
     for instrument in ("steerable", "traditional"):
         check_start_or_refusal(str(SCANS / "larynx2_c2"), instrument)

@@ -29,7 +29,7 @@ def test_invalid_model_writes_nothing(tmp_path, paper_design):
 
 def test_out_must_be_a_folder(tmp_path, paper_design):
     target = tmp_path / "file"
-    target.write_text("x")
+    target.write_text("x", encoding="utf-8")
     with pytest.raises(InputFileError, match="--out '.*file' exists and is not a folder"):
         write_scene(build_sheath_only_scene(paper_design), target)
     with pytest.raises(InputFileError, match="--out '.*file/sub' cannot be created"):
@@ -61,7 +61,7 @@ def test_a_second_build_replaces_the_folder_whole(tmp_path, paper_design):
 def test_a_folder_of_the_users_is_refused_untouched(tmp_path, paper_design):
     out = tmp_path / "mine"
     out.mkdir()
-    (out / "notes.txt").write_text("mine")
+    (out / "notes.txt").write_text("mine", encoding="utf-8")
     with pytest.raises(InputFileError, match="did not write and it is not empty"):
         write_scene(build_sheath_only_scene(paper_design), out)
     assert [p.name for p in out.iterdir()] == ["notes.txt"]

@@ -188,7 +188,7 @@ def _scan():
     if not (folder / "tissue_cropped.stl").is_file():
         pytest.skip(f"real scans not present ({folder})")
     tm = trimesh.load(folder / "tissue_cropped.stl", process=False)
-    info = tomllib.loads((folder / "anatomy.toml").read_text())
+    info = tomllib.loads((folder / "anatomy.toml").read_text(encoding="utf-8"))
     assert info["units"] == "mm"
     mesh = TriangleMesh(np.asarray(tm.vertices) * MM, np.asarray(tm.faces, dtype=np.int64))
     entry = np.array(info["entry_point"]) * MM

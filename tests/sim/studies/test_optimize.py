@@ -66,11 +66,11 @@ def test_a_study_without_search_or_a_bad_trial_count_is_refused(study):
 
 def test_cli_writes_a_design_file_that_coverage_takes(tmp_path, capsys):
     path = tmp_path / "tiny.toml"
-    path.write_text(STUDY)
+    path.write_text(STUDY, encoding="utf-8")
     out = tmp_path / "opt"
     assert main(["optimize", str(path), "--trials", "2", "--seed", "1", "--workers", "1", "--out", str(out),
                  "--quiet"]) == 0
-    doc = json.loads((out / "optimize.json").read_text())
+    doc = json.loads((out / "optimize.json").read_text(encoding="utf-8"))
     assert len(doc["trials"]) == 2 and doc["objective"] == "area_cm2"
     assert doc["best_trial"] is not None
     assert main(["kinematics", "--design", str(out / "best-design.toml"), "--json"]) == 0

@@ -10,6 +10,7 @@ exist, else onto stand-in modules).
 from dataclasses import dataclass, field
 import importlib
 import json
+import os
 import sys
 import types
 import warnings
@@ -101,7 +102,7 @@ class Studies:
         return self.by_path[str(path)]
 
     def write(self, path, **changes) -> str:
-        path.write_text("# stand-in study\n")
+        path.write_text("# stand-in study\n", encoding="utf-8")
         self.by_path[str(path)] = StandInStudy(source=str(path), **changes)
         return str(path)
 
@@ -127,7 +128,7 @@ def without_timings(value):
 
 
 def sweep_json(out) -> dict:
-    return json.loads((out / "sweep.json").read_text())
+    return json.loads((out / "sweep.json").read_text(encoding="utf-8"))
 
 
 def counting(monkeypatch, name: str, fail_at: int | None = None) -> list:
@@ -168,7 +169,7 @@ def test_infeasible_designs_are_listed_and_not_simulated(studies, tmp_path, caps
     assert document["per_design"]["steerable"]["front"] == ["n10"]
     stored = sorted(p.stem for p in (out / "jobs").glob("*.json"))
     assert stored == sorted(j["key"] for j in document["jobs"])
-    lines = (out / "sweep.csv").read_text().splitlines()
+    lines = (out / "sweep.csv").read_text(encoding="utf-8").splitlines()
     assert len(lines) == 3 and lines[0].startswith("design,sheath.n_notches,anatomy,fiber")
     assert "peak strain 9.1 %" in lines[2] and ",,," in lines[2]  # no coverage for the infeasible design
     assert document["plots"] == ["coverage_vs_sheath.n_notches.png", "pareto_steerable.png"]
@@ -286,6 +287,8 @@ def test_the_pareto_front_keeps_the_undominated_by_cost():
     assert sweep._pareto(tie) == ["y"]
 
 
+@pytest.mark.skipif(os.environ.get("LARYNX_SIM_SLOW_TESTS") != "1",
+                    reason="four pools and clusters started (20 s): set LARYNX_SIM_SLOW_TESTS=1")
 def test_bench_sweep_times_the_pool_and_dask():
     from larynx_sim.sim.bench.sweep import bench_sweep
 
@@ -314,7 +317,7 @@ def test_a_study_file_through_the_real_loader(tmp_path, capsys, monkeypatch):
     feasibility = pytest.importorskip("larynx_sim.models.sheath.feasibility")
     monkeypatch.setattr(feasibility, "assess", stand_in_assess)
     path = tmp_path / "tiny.toml"
-    path.write_text(REAL_STUDY)
+    path.write_text(REAL_STUDY, encoding="utf-8")
     with warnings.catch_warnings():  # the loader's DesignWarnings about the 6-notch design
         warnings.simplefilter("ignore")
         designs = study.load_study(path).designs

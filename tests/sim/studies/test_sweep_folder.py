@@ -54,7 +54,7 @@ def test_a_folder_takes_its_own_study_and_refuses_another(tmp_path):
     with pytest.raises(ParameterError, match=r"holds study 's' \(s.toml, hash [0-9a-f]{12}\), not study 'other'"):
         claim_folder(out, other, set(), resume=True, force=False)
     assert not claim_folder(out, other, set(), resume=False, force=True)
-    (out / "jobs" / "theirs.json").write_text("{}")
+    (out / "jobs" / "theirs.json").write_text("{}", encoding="utf-8")
     prepare_folder(out, other, force=True)  # replaced whole: nothing of the other study stays
     assert read_study_record(out).name == "other" and not list((out / "jobs").iterdir())
 
@@ -62,7 +62,7 @@ def test_a_folder_takes_its_own_study_and_refuses_another(tmp_path):
 def test_an_older_sweep_without_a_record_is_resumed_only_with_this_studys_jobs(tmp_path):
     out = tmp_path / "out"
     (out / "jobs").mkdir(parents=True)
-    (out / "jobs" / "k1.json").write_text("{}")
+    (out / "jobs" / "k1.json").write_text("{}", encoding="utf-8")
     assert not claim_folder(out, Study(), {"k1", "k2"}, resume=True, force=False)
     with pytest.raises(ParameterError, match="no study recorded in it"):
         claim_folder(out, Study(), {"k2"}, resume=True, force=False)

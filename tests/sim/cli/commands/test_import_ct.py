@@ -27,7 +27,7 @@ def test_bad_input_gets_one_line_and_exit_2(tmp_path, capsys, case):
     out = str(tmp_path / "out")
     neck = neck_voxels()
     if case == "not_an_image":
-        (tmp_path / "scan.nrrd").write_text("not an image\n")
+        (tmp_path / "scan.nrrd").write_text("not an image\n", encoding="utf-8")
         _fails(capsys, ["import-ct", str(tmp_path / "scan.nrrd"), "--out", out], "not an image")
     elif case == "two_d":
         scan = write_image(tmp_path / "flat.nrrd", np.zeros((8, 8), np.int16), spacing=(1, 1), origin=(0, 0),

@@ -23,11 +23,12 @@ def test_a_tube_narrower_than_the_scope_has_no_clean_pose(tmp_path, capsys):
     folder = tmp_path / "narrow"
     folder.mkdir()
     (folder / "tissue_cropped.stl").write_bytes(stl_bytes(_tube(2.5e-3)))  # 5 mm: the scope is 5.38 mm
-    (folder / "anatomy.toml").write_text('units = "mm"\nentry_point = [0, 0, 50]\ntip_base = [0, 0, 40]\n')
+    (folder / "anatomy.toml").write_text('units = "mm"\nentry_point = [0, 0, 50]\ntip_base = [0, 0, 40]\n',
+                                         encoding="utf-8")
     assert main(["place", "--anatomy", str(folder), "--quiet"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "no endoscope pose is clean" in err and "tightest clearance found is -" in err
-    assert "before `larynx-sim place`" not in (folder / "anatomy.toml").read_text()
+    assert "before `larynx-sim place`" not in (folder / "anatomy.toml").read_text(encoding="utf-8")
 
 
 def test_bad_flags_get_one_line(tmp_path, capsys):

@@ -35,7 +35,7 @@ def gl(phantom_scenes):
 @pytest.fixture(scope="module")
 def short(tmp_path_factory):
     path = tmp_path_factory.mktemp("trajectory") / "short.csv"
-    path.write_text(SHORT_CSV)
+    path.write_text(SHORT_CSV, encoding="utf-8")
     return path
 
 
@@ -155,9 +155,9 @@ def test_ply_reader_reads_what_the_coverage_command_writes(tmp_path):
     write_coverage_ply(tmp_path / "map.ply", mesh, np.arange(5), covered)
     np.testing.assert_array_equal(read_coverage_ply(tmp_path / "map.ply"), covered)
     (tmp_path / "ascii.ply").write_text("ply\nformat ascii 1.0\nelement face 2\nproperty uchar covered\n"
-                                        "end_header\n1\n0\n")
+                                        "end_header\n1\n0\n", encoding="utf-8")
     np.testing.assert_array_equal(read_coverage_ply(tmp_path / "ascii.ply"), [True, False])  # plyfile reads ascii
-    (tmp_path / "junk.ply").write_text("solid stl\n")
+    (tmp_path / "junk.ply").write_text("solid stl\n", encoding="utf-8")
     with pytest.raises(InputFileError, match="not a readable triangle PLY"):
         read_coverage_ply(tmp_path / "junk.ply")
     with pytest.raises(InputFileError, match="does not exist"):
@@ -183,7 +183,7 @@ def test_coverage_map_of_another_mesh_is_refused(phantom_scenes, tmp_path, capsy
 
 
 def test_a_trajectory_failing_in_playback_leaves_no_video(gl, tmp_path, capsys):
-    (tmp_path / "far.csv").write_text("t_s,tendon_mm\n0,0\n1,5\n")
+    (tmp_path / "far.csv").write_text("t_s,tendon_mm\n0,0\n1,5\n", encoding="utf-8")
     err = _refused(capsys, ["render", "--trajectory", str(tmp_path / "far.csv"), "--out", str(tmp_path / "x.mp4"),
                             "--fps", str(FPS), *SIZE], tmp_path)
     assert "tendon_mm = 5" in err

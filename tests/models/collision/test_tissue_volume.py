@@ -1,11 +1,11 @@
-"""The tissue-volume grid (models.anatomy.tissue_volume) against exact tests on simple solids."""
+"""The tissue-volume grid (models.collision.tissue_volume) against exact tests on simple solids."""
 
 import numpy as np
 import pytest
 import trimesh
 
 from larynx_sim.models.anatomy.surfaces import TriangleMesh
-from larynx_sim.models.anatomy.tissue_volume import build_tissue_volume, cached_tissue_volume
+from larynx_sim.models.collision.tissue_volume import build_tissue_volume, cached_tissue_volume
 
 MM = 1e-3
 

@@ -7,16 +7,16 @@ import pytest
 from scipy.spatial import ConvexHull
 import trimesh
 
-from larynx_sim.models.anatomy import convex_decomposition as cd
-from larynx_sim.models.anatomy.convex_decomposition import (
+from larynx_sim.models.anatomy.surfaces import TriangleMesh
+from larynx_sim.models.anatomy.tissue_wall import build_tissue_wall
+from larynx_sim.models.collision import convex_decomposition as cd
+from larynx_sim.models.collision.convex_decomposition import (
     DecompositionParams,
     HullSet,
     cache_key,
     convex_hull_mesh,
     decompose,
 )
-from larynx_sim.models.anatomy.surfaces import TriangleMesh
-from larynx_sim.models.anatomy.tissue_wall import build_tissue_wall
 from larynx_sim.models.errors import ParameterError
 
 R, L, T = 10e-3, 10e-3, 1e-3  # ring wall: inner radius, length, thickness [m]

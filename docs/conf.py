@@ -14,9 +14,12 @@ from __future__ import annotations
 
 from importlib.metadata import version as _version
 from pathlib import Path
+import shutil
 import sys
 
 sys.path.insert(0, str(Path(__file__).parent / "_ext"))
+# generated afresh at each build: stubs of a module since moved or removed would break it
+shutil.rmtree(Path(__file__).parent / "api" / "generated", ignore_errors=True)
 
 project = "larynx-sim"
 author = "the larynx-sim authors"

@@ -189,8 +189,8 @@ def bench_table2(anatomy: str, workers: int = 2) -> list[BenchResult]:
     for run in runs:
         areas.setdefault(run.job.description.instrument, []).append(_area(run))
     means = ", ".join(f"{fiber} {np.mean(a):.2f} +- {np.std(a, ddof=1):.2f} cm2" for fiber, a in areas.items())
-    detail = f"{anatomy}: six runs (2 fibers x seeds 1-3) on {workers} workers: {means} (target <= 60 s)"
-    return [_summary("table2_six_runs", [wall], 60.0, detail)]
+    detail = f"{anatomy}: six runs (2 fibers x seeds 1-3) on {workers} workers: {means} (target <= 40 s)"
+    return [_summary("table2_six_runs", [wall], 40.0, detail)]
 
 
 def _area(run) -> float:

@@ -466,6 +466,18 @@ def _children(pid: int) -> list[int]:
     return found
 
 
+def _coacd_children(pid: int) -> list[int]:
+    """The children of `pid` that run CoACD (models.collision.convex_decomposition's child)."""
+    found = []
+    for child in _children(pid):
+        try:
+            if b"_child_main" in Path(f"/proc/{child}/cmdline").read_bytes():
+                found.append(child)
+        except OSError:
+            pass
+    return found
+
+
 def test_ctrl_c_during_the_hull_computation_ends_within_a_second(tmp_path):
     """`build` on a scan whose hulls are not cached, Ctrl-C while CoACD runs: ends within
     about a second and leaves no cache entry (before: 52 s, CoACD did not see the signal)."""
@@ -482,13 +494,13 @@ def test_ctrl_c_during_the_hull_computation_ends_within_a_second(tmp_path):
     lo, hi = tissue.bounds
     entry = ",".join(f"{v:g}" for v in (lo + hi) / 2 * 1e3)
     toward = ",".join(f"{v:g}" for v in ((lo + hi) / 2 - [0, 0, 0.01]) * 1e3)
+    errors = open(tmp_path / "stderr.txt", "wb")  # a file, not a pipe nobody reads while the command runs
     process = subprocess.Popen([sys.executable, "-m", "larynx_sim.sim.cli.main", "build", "--anatomy", mesh,
                                 "--entry-mm", entry, "--toward-mm", toward, "--out", tmp_path / "b"],
-                               stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True, env=environment,
-                               cwd=ROOT, encoding="utf-8")
+                               stderr=errors, stdout=subprocess.DEVNULL, env=environment, cwd=ROOT)
     try:
         deadline = time.monotonic() + 60
-        while not _children(process.pid) and time.monotonic() < deadline and process.poll() is None:
+        while not _coacd_children(process.pid) and time.monotonic() < deadline and process.poll() is None:
             time.sleep(0.05)  # until CoACD's process runs (before issue 24: none, and the wait is the deadline)
         time.sleep(1.0)
         process.send_signal(signal.SIGINT)
@@ -497,8 +509,9 @@ def test_ctrl_c_during_the_hull_computation_ends_within_a_second(tmp_path):
         took = time.monotonic() - sent
     finally:
         process.kill()
+        errors.close()
     print(f"Ctrl-C during CoACD: ended {took:.2f} s after the signal")
-    assert code == 130 and took < 2.0, (code, took, process.stderr.read())
+    assert code == 130 and took < 2.0, (code, took, (tmp_path / "stderr.txt").read_text(encoding="utf-8"))
     assert not list((cache / "coacd").glob("*")) if (cache / "coacd").exists() else True
 
 

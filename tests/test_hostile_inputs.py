@@ -466,6 +466,15 @@ def _children(pid: int) -> list[int]:
     return found
 
 
+def _ctrl_c_as_in_a_terminal() -> None:
+    """In the command's process before it starts: SIGINT's default action and unblocked.
+    A suite started in the background by a shell without job control inherits SIGINT
+    ignored, and so would the command (a command started that way ignores Ctrl-C, as
+    POSIX wants)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+
+
 def _coacd_children(pid: int) -> list[int]:
     """The children of `pid` that run CoACD (models.collision.convex_decomposition's child)."""
     found = []
@@ -497,7 +506,8 @@ def test_ctrl_c_during_the_hull_computation_ends_within_a_second(tmp_path):
     errors = open(tmp_path / "stderr.txt", "wb")  # a file, not a pipe nobody reads while the command runs
     process = subprocess.Popen([sys.executable, "-m", "larynx_sim.sim.cli.main", "build", "--anatomy", mesh,
                                 "--entry-mm", entry, "--toward-mm", toward, "--out", tmp_path / "b"],
-                               stderr=errors, stdout=subprocess.DEVNULL, env=environment, cwd=ROOT)
+                               stderr=errors, stdout=subprocess.DEVNULL, env=environment, cwd=ROOT,
+                               preexec_fn=_ctrl_c_as_in_a_terminal)
     try:
         deadline = time.monotonic() + 60
         while not _coacd_children(process.pid) and time.monotonic() < deadline and process.poll() is None:

@@ -36,7 +36,6 @@ from __future__ import annotations
 import argparse
 import json
 from pathlib import Path
-import shutil
 import sys
 import tempfile
 
@@ -58,6 +57,13 @@ def _cli(*argv: str) -> None:
         raise SystemExit(f"make_figures: larynx-sim {' '.join(argv)} exited with {code}")
 
 
+def _copy(source: Path, out: Path) -> None:
+    """`source`'s bytes into `out` atomically (an interrupted run leaves the old figure)."""
+    from larynx_sim.models.files.atomic_files import atomic_write_bytes
+
+    atomic_write_bytes(out, source.read_bytes())
+
+
 def endoscope_view(out: Path, work: Path) -> None:
     trajectory = work / "aim-spot.csv"
     trajectory.write_text(AIM_SPOT, encoding="utf-8")
@@ -68,7 +74,7 @@ def endoscope_view(out: Path, work: Path) -> None:
 def reach_still(out: Path, work: Path) -> None:
     _cli("reach", "--target-mm", "7.6,0.1,1.3", "--radius-mm", "1", "--instrument", "steerable", "--quiet",
          "--out", str(work / "plan"))
-    shutil.copyfile(work / "plan" / "steerable.png", out)
+    _copy(work / "plan" / "steerable.png", out)
 
 
 def report_map(out: Path, work: Path) -> bool:
@@ -89,7 +95,9 @@ def report_map(out: Path, work: Path) -> bool:
         if not chosen:
             raise SystemExit(f"make_figures: the review page has no run {SHOWN_RUN!r}")
         browser.evaluate("new Promise(r => requestAnimationFrame(() => requestAnimationFrame(r)))")
-        out.write_bytes(browser.screenshot("#tissue"))
+        from larynx_sim.models.files.atomic_files import atomic_write_bytes
+
+        atomic_write_bytes(out, browser.screenshot("#tissue"))
     return True
 
 
@@ -98,13 +106,17 @@ def notch_study_plot(out: Path, work: Path) -> None:
 
     document = json.loads(STUDY_DATA.read_text(encoding="utf-8"))
     write_plots(work, document)
-    shutil.copyfile(work / "coverage_vs_sheath.n_notches.png", out)
+    _copy(work / "coverage_vs_sheath.n_notches.png", out)
 
 
 def rerun_study(work: Path) -> None:
     folder = work / "study"
     _cli("sweep", str(STUDY_FILE), "--out", str(folder), "--quiet", "--no-report")
-    STUDY_DATA.write_text((folder / "sweep.json").read_text(encoding="utf-8"), encoding="utf-8")
+    from larynx_sim.models.files.atomic_files import atomic_write_text
+
+    text = (folder / "sweep.json").read_text(encoding="utf-8")
+    shared = HERE.parent.parent / "shared"  # the runner's ../shared, kept relative in the committed file
+    atomic_write_text(STUDY_DATA, text.replace(str(shared.resolve()), "../shared"))
 
 
 FIGURES_MADE = {

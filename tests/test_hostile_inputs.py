@@ -376,10 +376,10 @@ def test_tip_poses_with_1e300_directions_work_without_a_warning(tmp_path, capsys
     np.testing.assert_allclose(directions, [[0, 0, 1], [math.sqrt(0.5), math.sqrt(0.5), 0]], atol=1e-15)
 
 
-def test_glfw_without_a_display_is_one_line():
+def test_glfw_without_a_display_is_one_line(tmp_path):
     """MUJOCO_GL=glfw, no DISPLAY: before, GLFW's warnings around an internal error."""
     env = {"MUJOCO_GL": "glfw", "DISPLAY": "", "WAYLAND_DISPLAY": ""}
-    result = subprocess_cli("render", "--still", "/tmp/never-written.png", env=env)
+    result = subprocess_cli("render", "--still", str(tmp_path / "never-written.png"), env=env)
     lines = result.stderr.strip().splitlines()
     assert result.returncode == 2 and len(lines) == 1, result.stderr
     assert "MUJOCO_GL=glfw needs a display" in lines[0]

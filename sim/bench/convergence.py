@@ -60,13 +60,18 @@ def convergence_row(anatomy: str, fiber: str, configs: int = 10_000, factor: int
             "asymptote_at_8x_cm2": asymptote_8n, "asymptote_inside": inside}
 
 
+def _cm2(area: float | None) -> str:
+    """An area [cm2] to two decimals, "-" where nothing could be estimated."""
+    return "-" if area is None else f"{area:.2f}"
+
+
 def convergence_detail(row: dict) -> str:
     """One line of the convergence bench: the N run's estimates against the 8N run."""
     truth, configs = row["measured_at_8x_cm2"], row["configs"]
     return (f"{row['anatomy']}, {row['fiber']}, paper, seed 1: at {configs} witnessed {row['witnessed_cm2']:.2f} "
             f"cm2 ({_pct(row['witnessed_cm2'], truth)}); predicted for {8 * configs}: iid "
-            f"{row['iid_at_8x_cm2']:.2f} ({_pct(row['iid_at_8x_cm2'], truth)}), discovery-rate "
-            f"{row['extrapolated_at_8x_cm2']:.2f} ({_pct(row['extrapolated_at_8x_cm2'], truth)}); measured "
+            f"{_cm2(row['iid_at_8x_cm2'])} ({_pct(row['iid_at_8x_cm2'], truth)}), discovery-rate "
+            f"{_cm2(row['extrapolated_at_8x_cm2'])} ({_pct(row['extrapolated_at_8x_cm2'], truth)}); measured "
             f"{truth:.2f} cm2; asymptote at {8 * configs}: {row['asymptote_at_8x_cm2']}, interval at {configs}: "
             f"{row['asymptote_interval_cm2']} ({'inside' if row['asymptote_inside'] else 'outside'})")
 

@@ -352,7 +352,8 @@ def run_until_converged(job: CoverageJob, progress=None) -> CoverageRun:
             extrapolation = discovery_extrapolation(areas, counts)
             undetected = None if extrapolation is None else extrapolation.undetected
             entry = {"configs": n, "area_cm2": round(area, 6),
-                     "last_doubling_pct": None if previous is None else round(100 * (area - previous) / area, 4),
+                     "last_doubling_pct": None if previous is None or area <= 0.0  # nothing reached yet
+                     else round(100 * (area - previous) / area, 4),
                      "undetected_pct": None if undetected is None else round(100 * undetected / (area + undetected),
                                                                              4)}
             log.append(entry)

@@ -13,6 +13,11 @@ regions), and its spread the standard deviation over seeds of the per-seed mean.
 
 The base design (the paper's for the paper protocol) runs the same jobs first, so the
 report's gain = best - base comes with both spreads: a gain smaller than them is noise.
+The best trial is the largest of many noisy means, so its difference from the base on
+the seeds it was chosen on is biased upward. The verdict is therefore taken on held-out
+seeds (`confirmation_seeds`: as many as the study's, following its largest): the best
+design and the base run those jobs again, and their paired difference there says
+whether the best design is better (resolved) or not.
 The base is simulated even where it is infeasible (the lab's model of the prototype
 reaches 8.5 % strain at full closure, past the default 8 %): it is the reference, not a
 candidate, and its reasons are reported with it.
@@ -24,6 +29,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from concurrent.futures import Executor
+import dataclasses
 from dataclasses import dataclass
 import json
 import math
@@ -109,6 +115,8 @@ class OptimizeResult:
     trials: tuple[Evaluation, ...]
     best: int | None
     best_design: Design | None
+    confirmation: tuple[Evaluation, Evaluation] | None = None  # (base, best) on the held-out seeds
+    confirmation_seeds: tuple[int, ...] = ()
 
     def document(self, study, seed: int) -> dict:
         best = self.trials[self.best] if self.best is not None else None
@@ -123,7 +131,18 @@ class OptimizeResult:
             "gain_in_seed_spreads": None if best is None or not (best.seed_std or self.base.seed_std)
             else round(gain / math.hypot(best.seed_std, self.base.seed_std), 3),
             "vs_base": None if best is None else self.versus_base(best),
+            "confirmation": self.confirmation_record(),
         }
+
+    def confirmation_record(self) -> dict | None:
+        """The best design against the base on the held-out seeds: both evaluations and
+        their paired difference, the verdict of the search."""
+        if self.confirmation is None:
+            return None
+        base, best = self.confirmation
+        return {"seeds": [int(s) for s in self.confirmation_seeds], "base": base.as_record(),
+                "best": best.as_record(),
+                "vs_base": paired_difference(dict(enumerate(best.per_job)), dict(enumerate(base.per_job)))}
 
     def versus_base(self, evaluation: Evaluation) -> dict:
         """`evaluation` minus the base design, run by run (the same anatomies, fibers and
@@ -147,6 +166,7 @@ def optimize(study, trials: int, seed: int = 0, scheduler: str | None = None, wo
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     sampler = optuna.samplers.TPESampler(seed=seed, n_startup_trials=min(10, max(1, trials // 2)))
     search = optuna.create_study(direction="maximize", sampler=sampler)
+    held_out = confirmation_seeds(study)  # refused before the search, not after it
     done: list[Evaluation] = []
     with open_executor(scheduler, workers) as (executor, slots):
         (base,) = _evaluate_many(study, [(study.base, {})], executor, reference=True)
@@ -162,10 +182,25 @@ def optimize(study, trials: int, seed: int = 0, scheduler: str | None = None, wo
                 done.append(evaluation)
                 if on_trial is not None:
                     on_trial(len(done) - 1, evaluation)
-    feasible = [i for i, e in enumerate(done) if not e.reasons]
-    best = max(feasible, key=lambda i: (done[i].mean, -i)) if feasible else None
-    best_design = apply_design_keys(study.base, done[best].values, study.source) if best is not None else None
-    return OptimizeResult(base=base, trials=tuple(done), best=best, best_design=best_design)
+        feasible = [i for i, e in enumerate(done) if not e.reasons]
+        best = max(feasible, key=lambda i: (done[i].mean, -i)) if feasible else None
+        best_design = apply_design_keys(study.base, done[best].values, study.source) if best is not None else None
+        confirmation = None
+        if best_design is not None:
+            confirmation = tuple(_evaluate_many(dataclasses.replace(study, seeds=held_out),
+                                                [(study.base, {}), (best_design, done[best].values)], executor,
+                                                reference=True))
+    return OptimizeResult(base=base, trials=tuple(done), best=best, best_design=best_design,
+                          confirmation=confirmation, confirmation_seeds=held_out)
+
+
+def confirmation_seeds(study) -> tuple[int, ...]:
+    """As many seeds as the study's, after its largest: none of them chose the best."""
+    first = max(study.seeds) + 1
+    if first + len(study.seeds) > SEED_END:
+        raise ParameterError(f"seeds {list(study.seeds)} leave no room for the held-out seeds that confirm the "
+                             f"best design: the seeds must be below {SEED_END - len(study.seeds)}")
+    return tuple(range(first, first + len(study.seeds)))
 
 
 def _evaluate_many(study, designs: list[tuple[Design, dict]], executor: Executor | None,

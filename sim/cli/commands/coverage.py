@@ -142,7 +142,7 @@ def register(subparsers) -> None:
                    help="laser rays per configuration, and camera rays in the paper's camera pass (default 1000)")
     p.add_argument("--seeds", type=int, default=1,
                    help="runs per anatomy and fiber, seeds --seed .. --seed + N - 1 (default 1); the table shows "
-                        "mean +- standard deviation")
+                        "mean +- standard deviation and the summary its 95 %% t-interval")
     p.add_argument("--checkpoints", metavar="N,N,...",
                    help="also report the areas of the first N configurations of each run (convergence)")
     p.add_argument("--divergence-deg", type=float, default=None,

@@ -61,11 +61,14 @@ def cmd_optimize(args: argparse.Namespace) -> int:
     print(f"best, trial {result.best}: {_line(result.best, best).split(': ', 1)[1]}")
     print(f"gain over the base design: {document['gain_cm2']:+.3f} cm2"
           + ("" if spreads is None else f" ({spreads:+.2f} combined seed spreads)"))
-    versus = document["vs_base"]
+    print(f"on the seeds it was chosen on (biased upward by the choice): {verdict(document['vs_base'])}")
+    confirmation = document["confirmation"]
+    versus, seeds = confirmation["vs_base"], ", ".join(str(s) for s in confirmation["seeds"])
     if versus["resolved"] and versus["mean"] > 0:
-        print(f"the best design is better than the base design: {verdict(versus)}")
+        print(f"the best design is better than the base design on held-out seeds {seeds}: {verdict(versus)}")
     else:
-        print(f"the best design is not shown better than the base design: {verdict(versus)}")
+        print(f"the best design is not shown better than the base design on held-out seeds {seeds}: "
+              f"{verdict(versus)}")
     print(f"wrote {out}/ (optimize.json, best-design.toml: larynx-sim coverage --design {out}/best-design.toml)")
     return 0
 

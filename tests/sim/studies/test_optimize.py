@@ -44,8 +44,14 @@ def test_same_seed_same_trials_and_infeasible_designs_are_not_simulated(study, m
     second = opt.optimize(study, trials=4, seed=3, workers=1)
     assert [t.as_record() for t in first.trials] == [t.as_record() for t in second.trials]
     feasible = [t for t in first.trials if not t.reasons]
-    # one job (1 anatomy x 1 fiber x 1 seed) per feasible trial, plus the base design's
-    assert simulated == len(feasible) + 1
+    # one job (1 anatomy x 1 fiber x 1 seed) per feasible trial, plus the base design's, plus the
+    # base and the best again on the held-out seed that confirms the choice
+    assert simulated == len(feasible) + 1 + 2
+    assert first.confirmation_seeds == (2,) and {job.params.seed for job in calls[-2:]} == {2}
+    base, best = first.confirmation
+    assert best.values == first.trials[first.best].values and base.mean is not None
+    held_out = first.document(study, 3)["confirmation"]
+    assert held_out["seeds"] == [2] and held_out["vs_base"]["n"] == 1 and not held_out["vs_base"]["resolved"]
     for trial in first.trials:
         assert (trial.mean is None) == bool(trial.reasons)
     # the lab's prototype (8.5 % strain at closure) is infeasible but still the reference

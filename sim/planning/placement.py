@@ -22,8 +22,17 @@ The search, in three rounds:
    seed. A start that the protocol refuses (its hulls or the lab's surface points in
    the tissue), or around which its RRT accepts
    fewer than 2 % of 2,500 candidates (a start too tight to grow from), is dropped.
-3. One full run (10,000 x 1,000) of the best to confirm it, and its start's deepest
-   contact with the tissue hulls (sim.scene.configuration.penetration).
+3. Full runs (10,000 x 1,000, in parallel) of two contenders: the best of the
+   finalists, and the anatomy's existing pose where it keeps every rule above (clean
+   by the margin, the glottis in view, inside the envelope), else the second-best
+   finalist. The larger full-run area wins: the cheap estimates rank poses with a
+   bias (a pose high in the airway sees much early and little late), so the last word
+   is the run `coverage` makes, and `place` never replaces a given pose with one its
+   own full run finds worse. Then the winner's deepest contact with the tissue hulls
+   (sim.scene.configuration.penetration).
+
+Where none of the shortlist leaves the sampler room, the next clearest poses (one
+per millimetre of height) are tried, up to ROOM_RETRIES.
 
 The envelope's angle holds for both the scope's axis (the entry axis) and its tip's
 view, from the centerline at the tip. Same
@@ -63,6 +72,8 @@ REFINE_ROUNDS, REFINE_SAMPLES, ELITE = 3, 3000, 30
 LOST_VIEW = 2.0e-3  # [m] off the score of a pose whose camera does not see the glottis
 PROBE_CONFIGS, PROBE_ATTEMPTS = 50, 2_500  # the RRT must accept 2 % of its candidates around a start
 FINALIST_FACTOR = 4  # the finalists' estimates: this many times the configurations, twice the rays
+CONTENDERS = 2  # poses given the full run (in parallel: the wall time of one on two workers)
+ROOM_RETRIES = 8  # further poses tried where none of the shortlist leaves the sampler room
 
 
 @dataclass(frozen=True)
@@ -138,6 +149,10 @@ class Estimate:
 
 @dataclass
 class PlacementResult:
+    """The chosen pose, its full run [cm2] and start contact [m]; every estimate and
+    full run, and the full runs alone; the existing pose as assessed (None: it broke `existing_note`'s rule) and
+    whether it won; clean poses and poses tried; timings [s]."""
+
     pose: Pose
     confirmed_cm2: float
     penetration: float
@@ -145,6 +160,10 @@ class PlacementResult:
     feasible: int = 0
     candidates: int = 0
     timings: dict = field(default_factory=dict)
+    confirmed: list[Estimate] = field(default_factory=list)
+    existing: Pose | None = None
+    existing_note: str = ""
+    kept_existing: bool = False
 
 
 def _tip_offset(design: EndoscopeDesign) -> float:
@@ -221,6 +240,42 @@ class PoseGeometry:
         seen = visible_from(self.rays, position, target[None], np.array([-1]), view, self.design.camera_fov, 0.0,
                             self.design.camera_far)
         return bool(seen[0]), angle
+
+    def existing_pose(self, entry: np.ndarray, direction: np.ndarray, q: np.ndarray,
+                      params: PlacementParams) -> tuple[Pose | None, str]:
+        """The anatomy's own start (entry point [m], unit axis, q [SI]) as a Pose with the
+        search's instrument start (q's instrument part zero, its advance folded into the
+        entry point: the same scope), or None and the rule it breaks."""
+        q = np.asarray(q, dtype=float).reshape(-1)
+        direction = np.asarray(direction, dtype=float) / np.linalg.norm(direction)
+        entry = np.asarray(entry, dtype=float) + float(q[2]) * direction
+        start = np.array([[q[0], q[1], 0.0, 0.0, 0.0, 0.0]])
+        kinematics = EndoscopeKinematics(base_pose(entry, entry + direction, self.design), self.design)
+        tip = kinematics.tip(start)
+        backbone = kinematics.backbone(start, 1.0e-3).centres[0][::-1]  # tip face back to the base
+        bodies = StartBodies(entry=entry[None], axis=direction[None], roll=start[:, 1], curvature=start[:, 0], tip=tip,
+                             backbone=backbone[None])
+        margin = params.margin_mm * 1e-3
+        clearance = float(self.clearances(bodies, exact=True, cap=margin + 1e-3)[0])
+        seen, angle = self.views(bodies)
+        height, up = self.axis.height_above_glottis(tip[:, :3, 3])
+        tilt = max(math.acos(float(np.clip(-direction @ up[0], -1.0, 1.0))),
+                   math.acos(float(np.clip(-tip[0, :3, 2] @ up[0], -1.0, 1.0))))
+        lo, hi = self.anatomy.tissue.bounds
+        h, (a, b) = float(height[0]) * 1e3, params.above_mm
+        broken = [why for bad, why in (
+            (not seen[0], "its camera does not see the glottis"),
+            (not a - 1e-6 <= h <= b + 1e-6, f"its tip is {h:.1f} mm above the glottis (envelope {a:g}-{b:g} mm)"),
+            (tilt > math.radians(params.max_tilt_deg) + 1e-9,
+             f"it is {math.degrees(tilt):.0f} deg from the centerline (envelope {params.max_tilt_deg:g})"),
+            (np.any(entry < lo - ENTRY_MARGIN) or np.any(entry > hi + ENTRY_MARGIN),
+             "its entry point is off the tissue"),
+            (clearance < margin, f"it clears the tissue by {clearance * 1e3:.2f} mm (margin {params.margin_mm:g} mm)"))
+            if bad]
+        if broken:
+            return None, "; ".join(broken)
+        return Pose(entry=entry, axis=direction, roll=float(q[1]), curvature=float(q[0]), height=float(height[0]),
+                    tilt=tilt, clearance=clearance, glottis_angle=float(angle[0])), "a contender"
 
     def _stations(self, params: PlacementParams) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Heights every millimetre of the envelope, the centerline's points there, its
@@ -424,6 +479,24 @@ def start_penetration(anatomy_spec: str, pose: Pose) -> float:
     return built.configurator.penetration(built.new_data(), built.start_configuration)
 
 
+def _room_retries(poses: list[Pose], tried: list[Pose]) -> list[Pose]:
+    """Up to ROOM_RETRIES poses not yet tried: the clearest per millimetre of height,
+    clearest first."""
+    seen = {id(p) for p in tried}
+    picks = []
+    for p in sorted(poses, key=lambda p: (-p.clearance, p.tilt)):
+        if id(p) not in seen and all(abs(p.height - q.height) >= 1e-3 - 1e-9 for q in picks):
+            picks.append(p)
+    return picks[:ROOM_RETRIES]
+
+
+def _contenders(ranked: list[Estimate], existing: Pose | None) -> list[Pose]:
+    """The poses that get the full run (CONTENDERS): the best estimate's, and the
+    existing pose (without one, the second best estimate's)."""
+    picks = [e.pose for e in ranked[:1]] + ([existing] if existing is not None else [])
+    return picks + [e.pose for e in ranked[1:CONTENDERS - len(picks) + 1]]
+
+
 def place_endoscope(anatomy_spec: str, anatomy: Anatomy, axis: AirwayAxis, params: PlacementParams = PlacementParams(),
                     design: EndoscopeDesign = EndoscopeDesign(), progress=None) -> PlacementResult:
     """The search (module doc) on the anatomy folder `anatomy_spec` (loaded: `anatomy`,
@@ -432,19 +505,24 @@ def place_endoscope(anatomy_spec: str, anatomy: Anatomy, axis: AirwayAxis, param
     start = time.perf_counter()
     geometry = PoseGeometry(anatomy, axis, design)
     poses, best, tried = geometry.candidates(params, params.seed)
+    existing, existing_note = geometry.existing_pose(anatomy.entry_point, anatomy.entry_direction,
+                                                     anatomy.start_configuration, params)
     timings["geometry_s"] = time.perf_counter() - start
-    if not poses:
+    if not poses and existing is None:
         seeing = f"{best[1] * 1e3:.2f} mm" if np.isfinite(best[1]) else "none (no start sees it)"
         raise ParameterError(
             f"anatomy {anatomy.name}: no endoscope pose is clean with the glottis in view: of {tried} poses "
             f"{params.above_mm[0]:g}-{params.above_mm[1]:g} mm above the glottis within {params.max_tilt_deg:g} deg "
             f"of the centerline, the tightest clearance found is {best[0] * 1e3:.2f} mm beyond the scope's radius, "
             f"{seeing} where the camera sees the glottis (--margin-mm {params.margin_mm:g} asks for "
-            f"{params.margin_mm:g})")
+            f"{params.margin_mm:g}); the anatomy's own pose: {existing_note}")
     start = time.perf_counter()
     first = shortlist(poses)
     estimates = _estimate_all(anatomy_spec, first, params.estimate_configs, params.estimate_rays, params.seed,
                               params.workers, progress)
+    if sum(e.area_cm2 is not None for e in estimates) < params.finalists:  # too few leave the sampler room
+        estimates += _estimate_all(anatomy_spec, _room_retries(poses, first), params.estimate_configs,
+                                   params.estimate_rays, params.seed, params.workers, progress)
     ranked = sorted([e for e in estimates if e.area_cm2 is not None], key=lambda e: -e.area_cm2)
     finals = [e.pose for e in ranked[:params.finalists]]
     second = _estimate_all(anatomy_spec, finals, FINALIST_FACTOR * params.estimate_configs, 2 * params.estimate_rays,
@@ -452,21 +530,35 @@ def place_endoscope(anatomy_spec: str, anatomy: Anatomy, axis: AirwayAxis, param
     estimates += second
     timings["estimates_s"] = time.perf_counter() - start
     order = sorted([e for e in second if e.area_cm2 is not None], key=lambda e: -e.area_cm2) or ranked
-    if not order:
+    if not order and existing is None:
         raise ParameterError(f"anatomy {anatomy.name}: none of the {len(estimates)} clean poses tried passed the "
                              f"coverage protocol's own start check (its tissue hulls and surface points) with room "
-                             f"for its sampler to grow; the first: {estimates[0].error}")
+                             f"for its sampler to grow; the first: {estimates[0].error}; the anatomy's own pose: "
+                             f"{existing_note}")
     start = time.perf_counter()
-    for choice in order:
-        confirm = _estimate_all(anatomy_spec, [choice.pose], params.confirm_configs, params.confirm_rays,
-                                params.seed, 1, progress)[0]
-        estimates.append(confirm)
-        if confirm.area_cm2 is not None:
+    contenders = _contenders(order, existing)
+    confirms = _estimate_all(anatomy_spec, contenders, params.confirm_configs, params.confirm_rays, params.seed,
+                             params.workers, progress)
+    done = [c for c in confirms if c.area_cm2 is not None]
+    for later in order:  # every contender refused by the full run: the next, one at a time
+        if done:
             break
-    else:
+        if any(later.pose is c for c in contenders):
+            continue
+        confirm = _estimate_all(anatomy_spec, [later.pose], params.confirm_configs, params.confirm_rays,
+                                params.seed, 1, progress)[0]
+        confirms.append(confirm)
+        done = [confirm] if confirm.area_cm2 is not None else []
+    estimates += confirms
+    if not done:
         raise ParameterError(f"anatomy {anatomy.name}: no pose tried passed the full run's start check: "
-                             f"{estimates[-1].error}")
+                             f"{confirms[-1].error}")
+    choice = max(done, key=lambda e: e.area_cm2)  # the first of equals: the search's
     penetration = start_penetration(anatomy_spec, choice.pose)
     timings["confirm_s"] = time.perf_counter() - start
-    return PlacementResult(pose=choice.pose, confirmed_cm2=confirm.area_cm2, penetration=penetration,
-                           estimates=estimates, feasible=len(poses), candidates=tried, timings=timings)
+    if existing is not None and not any(c.pose is existing for c in done):
+        existing_note = "a contender, refused by the full run's start check"
+    return PlacementResult(pose=choice.pose, confirmed_cm2=choice.area_cm2, penetration=penetration,
+                           estimates=estimates, feasible=len(poses), candidates=tried, timings=timings,
+                           confirmed=confirms, existing=existing, existing_note=existing_note,
+                           kept_existing=choice.pose is existing)

@@ -40,9 +40,16 @@ def _phantom_folder(name: str, folder: Path) -> None:
 
 def _placement_table(result, how_axis: str, params, wall_s: float) -> dict:
     p = result.pose
-    estimates = [e for e in result.estimates if e.configs < params.confirm_configs and e.area_cm2 is not None]
-    best = max(estimates, key=lambda e: e.area_cm2).area_cm2 if estimates else None
-    return {"method": "larynx-sim place: geometric candidates, cheap coverage estimates, one full run",
+    confirmed = [e for e in result.estimates if any(e is c for c in result.confirmed)]
+    estimates = [e for e in result.estimates if all(e is not c for c in confirmed)]
+    scored = [e for e in estimates if e.area_cm2 is not None]
+    best = max(scored, key=lambda e: e.area_cm2).area_cm2 if scored else None
+    contenders = {}
+    for c in confirmed:  # TOML has no null: a refused run says so
+        name = "existing" if c.pose is result.existing else f"searched_{sum(k.startswith('s') for k in contenders) + 1}"
+        contenders[name] = {"height_above_glottis_mm": round(c.pose.height * 1e3, 2),
+                            "steerable_paper_cm2": "refused" if c.area_cm2 is None else round(c.area_cm2, 3)}
+    return {"method": "larynx-sim place: geometric candidates, cheap coverage estimates, full runs of two contenders",
             "airway_axis": how_axis,
             "margin_mm": params.margin_mm, "above_glottis_mm": list(params.above_mm),
             "max_tilt_deg": params.max_tilt_deg,
@@ -52,8 +59,10 @@ def _placement_table(result, how_axis: str, params, wall_s: float) -> dict:
             "glottis_angle_deg": round(math.degrees(p.glottis_angle), 2),
             "start_penetration_mm": round(result.penetration * 1e3, 3),
             "poses_tried": result.candidates, "poses_clean": result.feasible,
-            "estimates": len(result.estimates) - 1, "estimate_configs": params.estimate_configs,
-            "estimate_rays": params.estimate_rays, "best_estimate_cm2": round(best, 3) if best else None,
+            "estimates": len(estimates), "estimate_configs": params.estimate_configs,
+            "estimate_rays": params.estimate_rays, "best_estimate_cm2": round(best, 3) if best else "none",
+            "existing_pose": result.existing_note, "kept_existing_pose": result.kept_existing,
+            "contenders": contenders,
             "steerable_paper_cm2": round(result.confirmed_cm2, 3),
             "confirm": f"{params.confirm_configs} x {params.confirm_rays}, seed {params.seed}",
             "seconds": round(wall_s, 1)}
@@ -127,7 +136,11 @@ def cmd_place(args: argparse.Namespace) -> int:
     print(f"{anatomy.name}: airway axis {how_axis}; glottis at "
           f"{[round(float(x), 2) for x in axis.glottis_point * 1e3]} mm, {axis.glottis_area * 1e6:.1f} mm2")
     print(f"searched {result.candidates} poses, {result.feasible} clean (>= {params.margin_mm:g} mm) with the "
-          f"glottis in view; {len(result.estimates) - 1} coverage estimates")
+          f"glottis in view; {table['estimates']} coverage estimates; the anatomy's own pose: "
+          f"{result.existing_note}")
+    runs = ", ".join(f"{name} ({c['height_above_glottis_mm']:.0f} mm above) {c['steerable_paper_cm2']}"
+                     for name, c in table["contenders"].items())
+    print(f"full runs: {runs}; kept {'the existing pose' if result.kept_existing else 'the searched pose'}")
     print(f"pose: entry {document['entry_point_mm']} mm, toward {document['tip_base_mm']} mm, roll "
           f"{table['roll_deg']:g} deg; tip {table['height_above_glottis_mm']:.1f} mm above the glottis, "
           f"{table['tilt_deg']:.0f} deg from the centerline; clearance "
@@ -145,7 +158,8 @@ def register(subparsers) -> None:
         description="Search the endoscope's start: the tip face 10-40 mm above the glottis along the airway's "
                     "centerline, its axis within 30 deg of it, the scope clear of the tissue by --margin-mm, the "
                     "glottis in the camera's 85 deg cone and unoccluded; among those, the pose with the most "
-                    "steerable paper-protocol coverage (cheap estimates, then one full 10,000 x 1,000 run). Writes "
+                    "steerable paper-protocol coverage (cheap estimates, then full 10,000 x 1,000 runs of the best and "
+                    "of the anatomy's own pose where that keeps the same rules, the larger winning). Writes "
                     "the pose into anatomy.toml, the old one kept as comments, with a [placement] table. The "
                     "centerline comes from anatomy.toml's [airway] (import-ct) or from the scored surface.")
     p.add_argument("--anatomy", required=True, metavar="A",

@@ -16,7 +16,7 @@ def test_a_start_from_its_tip_is_the_lab_kinematics_start():
         kinematics = EndoscopeKinematics(base_pose(bodies.entry[i], bodies.entry[i] + bodies.axis[i]))
         q = np.array([[bodies.curvature[i], bodies.roll[i], 0.0, 0.0, 0.0, 0.0]])
         assert np.allclose(kinematics.tip(q)[0], bodies.tip[i], atol=1e-12)
-        backbone = kinematics.backbone(q, 1e-3)[0][:, :3, 3]
+        backbone = kinematics.backbone(q, 1e-3).centres[0]
         assert np.allclose(backbone[[0, -1]], bodies.backbone[i, [-1, 0]], atol=1e-12)
         assert abs(bodies.roll[i]) <= np.radians(100.0) + 1e-12
 

@@ -346,6 +346,20 @@ def section_interior(mesh: TriangleMesh, point: np.ndarray, normal: np.ndarray) 
     return loop_interior(loop, normal)
 
 
+def section_points(mesh: TriangleMesh, point: np.ndarray, normal: np.ndarray, count: int = 12,
+                   fraction: float = 0.7) -> np.ndarray:
+    """(count, 3) points spread round the normal section holding `point` (else the
+    nearest loop), each `fraction` of the way from `point` to the loop [m]; empty where
+    the plane cuts no loop."""
+    loops = plane_loops(mesh, point, normal)
+    holding = [loop for loop in loops if loop_holds(loop, point, normal)]
+    if not (holding or loops):
+        return np.zeros((0, 3))
+    loop = min(holding or loops, key=lambda loop: np.linalg.norm(loop.mean(axis=0) - point))
+    picks = loop[np.linspace(0, len(loop), count, endpoint=False).astype(int)]
+    return point + fraction * (picks - point)
+
+
 def crop_between(mesh: TriangleMesh, axis: AirwayAxis, below: float, above: float) -> TriangleMesh:
     """The faces of `mesh` between the planes normal to the centerline `below` and
     `above` [m] from the glottis (a face by its centroid: on the inner side of both

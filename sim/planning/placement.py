@@ -32,7 +32,10 @@ The search, in three rounds:
    (sim.scene.configuration.penetration).
 
 Where none of the shortlist leaves the sampler room, the next clearest poses (one
-per millimetre of height) are tried, up to ROOM_RETRIES.
+per millimetre of height) are tried, up to ROOM_RETRIES. Where no start at all sees the
+glottis's interior point (it can hide behind the false folds of an excised larynx),
+round 1 is run again with the glottis partly in view: its interior point or any of
+GLOTTIS_POINTS points spread round its section, GLOTTIS_FRACTION of the way to the edge.
 
 The envelope's angle holds for both the scope's axis (the entry axis) and its tip's
 view, from the centerline at the tip. Same
@@ -47,7 +50,7 @@ import time
 
 import numpy as np
 
-from larynx_sim.models.anatomy.airway_axis import AirwayAxis
+from larynx_sim.models.anatomy.airway_axis import AirwayAxis, section_points
 from larynx_sim.models.anatomy.loader import ENTRY_MARGIN
 from larynx_sim.models.anatomy.surface_distance import SurfaceDistance
 from larynx_sim.models.anatomy.surfaces import Anatomy
@@ -74,6 +77,7 @@ PROBE_CONFIGS, PROBE_ATTEMPTS = 50, 2_500  # the RRT must accept 2 % of its cand
 FINALIST_FACTOR = 4  # the finalists' estimates: this many times the configurations, twice the rays
 CONTENDERS = 2  # poses given the full run (in parallel: the wall time of one on two workers)
 ROOM_RETRIES = 8  # further poses tried where none of the shortlist leaves the sampler room
+GLOTTIS_POINTS, GLOTTIS_FRACTION = 12, 0.7  # the glottis partly in view: where no start sees its interior point
 
 
 @dataclass(frozen=True)
@@ -151,7 +155,7 @@ class Estimate:
 class PlacementResult:
     """The chosen pose, its full run [cm2] and start contact [m]; every estimate and
     full run, and the full runs alone; the existing pose as assessed (None: it broke `existing_note`'s rule) and
-    whether it won; clean poses and poses tried; timings [s]."""
+    whether it won; what of the glottis had to be in view; clean poses and poses tried; timings [s]."""
 
     pose: Pose
     confirmed_cm2: float
@@ -164,6 +168,7 @@ class PlacementResult:
     existing: Pose | None = None
     existing_note: str = ""
     kept_existing: bool = False
+    glottis_view: str = "its interior point"
 
 
 def _tip_offset(design: EndoscopeDesign) -> float:
@@ -187,6 +192,7 @@ class PoseGeometry:
         self.grid = DistanceGrid(anatomy.tissue)
         self.rays = EmbreeRayEngine(anatomy.tissue)
         self._ahead = np.arange(0.5e-3, INSTRUMENT_OUT + 1e-9, 0.5e-3)
+        self.targets = self.axis.glottis_point[None]  # the glottis's points, any of which in view will do
 
     def _points(self, bodies: StartBodies) -> tuple[np.ndarray, np.ndarray]:
         """Backbone points (n, S, 3) and the instrument's ahead of the tip (n, A, 3)."""
@@ -220,9 +226,20 @@ class PoseGeometry:
         v = target - position
         angle = np.arccos(np.clip(np.einsum("ij,ij->i", v, view) / np.maximum(np.linalg.norm(v, axis=1), 1e-12),
                                   -1.0, 1.0))
-        seen = visible_from(self.rays, position, np.repeat(target[None], len(tip), 0), np.full(len(tip), -1), view,
-                            self.design.camera_fov, 0.0, self.design.camera_far)
+        seen = np.zeros(len(tip), dtype=bool)
+        for point in self.targets:
+            seen |= visible_from(self.rays, position, np.repeat(point[None], len(tip), 0), np.full(len(tip), -1), view,
+                                 self.design.camera_fov, 0.0, self.design.camera_far)
         return seen, angle
+
+    def accept_partial_glottis(self) -> None:
+        """From now on the glottis is in view where the camera sees its interior point or
+        any of GLOTTIS_POINTS points spread round its section, GLOTTIS_FRACTION of the way
+        to the section's edge (models.anatomy.airway_axis.section_points)."""
+        g = self.axis.glottis
+        ring = section_points(self.anatomy.tissue, self.axis.glottis_point, self.axis.tangents[g], GLOTTIS_POINTS,
+                              GLOTTIS_FRACTION)
+        self.targets = np.concatenate([self.axis.glottis_point[None], ring])
 
     def camera(self, pose: Pose) -> np.ndarray:
         """4x4 camera pose at the start (the pose's curvature and roll, zero advance)."""
@@ -505,11 +522,18 @@ def place_endoscope(anatomy_spec: str, anatomy: Anatomy, axis: AirwayAxis, param
     start = time.perf_counter()
     geometry = PoseGeometry(anatomy, axis, design)
     poses, best, tried = geometry.candidates(params, params.seed)
+    glottis_view = "its interior point"
+    if not np.isfinite(best[1]):  # no start sees the glottis's interior point: accept the glottis partly in view
+        geometry.accept_partial_glottis()
+        poses, best, more = geometry.candidates(params, params.seed)
+        tried += more
+        glottis_view = f"partly: no start sees its interior point; it or any of {GLOTTIS_POINTS} points of its section"
     existing, existing_note = geometry.existing_pose(anatomy.entry_point, anatomy.entry_direction,
                                                      anatomy.start_configuration, params)
     timings["geometry_s"] = time.perf_counter() - start
     if not poses and existing is None:
-        seeing = f"{best[1] * 1e3:.2f} mm" if np.isfinite(best[1]) else "none (no start sees it)"
+        seeing = f"{best[1] * 1e3:.2f} mm" if np.isfinite(best[1]) else \
+            f"none (no start sees it: its interior point nor any of {len(geometry.targets) - 1} points of its section)"
         raise ParameterError(
             f"anatomy {anatomy.name}: no endoscope pose is clean with the glottis in view: of {tried} poses "
             f"{params.above_mm[0]:g}-{params.above_mm[1]:g} mm above the glottis within {params.max_tilt_deg:g} deg "
@@ -561,4 +585,4 @@ def place_endoscope(anatomy_spec: str, anatomy: Anatomy, axis: AirwayAxis, param
     return PlacementResult(pose=choice.pose, confirmed_cm2=choice.area_cm2, penetration=penetration,
                            estimates=estimates, feasible=len(poses), candidates=tried, timings=timings,
                            confirmed=confirms, existing=existing, existing_note=existing_note,
-                           kept_existing=choice.pose is existing)
+                           kept_existing=choice.pose is existing, glottis_view=glottis_view)

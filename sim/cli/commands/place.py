@@ -56,7 +56,7 @@ def _placement_table(result, how_axis: str, params, wall_s: float) -> dict:
             "height_above_glottis_mm": round(p.height * 1e3, 2), "tilt_deg": round(math.degrees(p.tilt), 2),
             "roll_deg": round(math.degrees(p.roll), 2), "clearance_mm": round(p.clearance * 1e3, 3),
             "clearance_capped": bool(p.clearance >= (params.margin_mm + 1.0) * 1e-3 - 1e-12),
-            "glottis_angle_deg": round(math.degrees(p.glottis_angle), 2),
+            "glottis_angle_deg": round(math.degrees(p.glottis_angle), 2), "glottis_in_view": result.glottis_view,
             "start_penetration_mm": round(result.penetration * 1e3, 3),
             "poses_tried": result.candidates, "poses_clean": result.feasible,
             "estimates": len(estimates), "estimate_configs": params.estimate_configs,

@@ -1,7 +1,14 @@
 import numpy as np
 import pytest
 
-from larynx_sim.models.anatomy.airway_axis import AirwayAxis, airway_axis, crop_between, loop_area_centroid, plane_loops
+from larynx_sim.models.anatomy.airway_axis import (
+    AirwayAxis,
+    airway_axis,
+    crop_between,
+    loop_area_centroid,
+    plane_loops,
+    section_points,
+)
 from larynx_sim.models.anatomy.phantom import build_phantom
 from larynx_sim.models.errors import InputFileError
 
@@ -16,6 +23,14 @@ def test_a_section_of_the_phantom_is_one_closed_loop_with_its_area(phantom):
     assert len(loops) == 1
     area, centre = loop_area_centroid(loops[0], np.array([0.0, 0.0, 1.0]))
     assert 200e-6 < area < 300e-6 and np.linalg.norm(centre[:2]) < 1e-3  # the 18 mm subglottis, on the axis
+
+    up = np.array([0.0, 0.0, 1.0])
+    ring = section_points(phantom.scored, np.array([0.0, 0.0, -10e-3]), up, 12, 0.7)
+    loop = loops[0]
+    radius = np.linalg.norm(loop[:, :2], axis=1).mean()
+    assert ring.shape == (12, 3) and np.allclose(ring[:, 2], -10e-3)  # in the section, round it, 70 % out
+    assert np.allclose(np.linalg.norm(ring[:, :2], axis=1), 0.7 * radius, rtol=0.1)
+    assert section_points(phantom.scored, np.array([0.0, 0.0, 1.0]), up).shape == (0, 3)  # above it: no section
 
 
 def test_the_centerline_runs_up_the_axis_and_the_glottis_is_at_the_true_folds(phantom):

@@ -241,7 +241,8 @@ class AirwayAxis:
                                  f"(3) and superior (3) ({exc})") from None
         if points.ndim != 2 or points.shape[1] != 3 or len(points) < 3 or areas.shape != (len(points),) or \
                 glottis.shape != (3,) or superior.shape != (3,) or not np.isfinite(points).all() or \
-                not np.isfinite(superior).all() or np.linalg.norm(superior) < 1e-9:
+                not np.isfinite(superior).all() or not np.isfinite(glottis).all() or not np.isfinite(areas).all() \
+                or np.linalg.norm(superior) < 1e-9:
             raise InputFileError(f"{where}: [airway] has arrays of the wrong shape or non-finite values")
         station = int(np.argmin(np.linalg.norm(points - glottis, axis=1)))
         return cls(points=points, areas=areas, glottis=station, superior=superior / np.linalg.norm(superior),

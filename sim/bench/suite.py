@@ -400,6 +400,7 @@ def bench_ct_path(anatomy: str | None) -> list[BenchResult]:
 
     from larynx_sim.models.anatomy.loader import load_anatomy
     from larynx_sim.models.ct.anatomy_folder import import_airway, write_anatomy_folder
+    from larynx_sim.models.errors import LarynxSimError
     from larynx_sim.models.study import default_shared_root
     from larynx_sim.sim.planning.anatomy_pose import anatomy_axis
     from larynx_sim.sim.planning.placement import PlacementParams, place_endoscope
@@ -423,7 +424,12 @@ def bench_ct_path(anatomy: str | None) -> list[BenchResult]:
         start = time.perf_counter()
         loaded = load_anatomy(str(target))
         axis, _ = anatomy_axis(loaded, target)
-        result = place_endoscope(str(target), loaded, axis, PlacementParams(workers=2))
+        try:
+            result = place_endoscope(str(target), loaded, axis, PlacementParams(workers=2))
+        except LarynxSimError as exc:  # TCGA-BA-4074 has no pose the protocol can sample from: time the answer
+            wall = time.perf_counter() - start
+            results.append(_summary("place", [wall], 300.0, f"{target.name}: no pose ({exc})"))
+            return results
         wall = time.perf_counter() - start
         results.append(_summary("place", [wall], 300.0, f"{target.name}: {result.candidates} poses, "
                                 f"{len(result.estimates)} coverage runs, steerable {result.confirmed_cm2:.2f} cm2 "

@@ -3,7 +3,7 @@ bending section at the start, for an anatomy.
 
 The search, in three rounds:
 1. Geometry (no simulation). The tip face at heights above the glottis along the
-   centerline (`heights`, within the clinical envelope `above_mm`), moved off the
+   centerline (every millimetre of the clinical envelope `above_mm`), moved off the
    centerline within the section (0 and 2 mm, six directions); its direction along the
    centerline there or tilted from it up to `max_tilt_deg` (eight directions per tilt);
    the bending section straight or curved (20 and 40 1/m, eight directions), so the
@@ -29,7 +29,7 @@ The search, in three rounds:
    bias (a pose high in the airway sees much early and little late), so the last word
    is the run `coverage` makes, and `place` never replaces a given pose with one its
    own full run finds worse. Then the winner's deepest contact with the tissue hulls
-   (sim.scene.configuration.penetration).
+   (sim.scene.configuration.SceneConfigurator.penetration).
 
 Where none of the shortlist leaves the sampler room, the next clearest poses (one
 per millimetre of height) are tried, up to ROOM_RETRIES. Where no start at all sees the
@@ -57,6 +57,7 @@ from larynx_sim.models.anatomy.surfaces import Anatomy
 from larynx_sim.models.endoscope.endoscope_kinematics import EndoscopeKinematics, base_pose
 from larynx_sim.models.endoscope.endoscope_spec import EndoscopeDesign
 from larynx_sim.models.errors import LarynxSimError, ParameterError
+from larynx_sim.models.run_limits import check_workers
 from larynx_sim.sim.coverage.run import CoverageJob, CoverageParams
 from larynx_sim.sim.planning.clearance import DistanceGrid, StartBodies, bodies_from_tips, select
 from larynx_sim.sim.scene.builder import SceneDescription
@@ -84,13 +85,13 @@ GLOTTIS_POINTS, GLOTTIS_FRACTION = 12, 0.7  # the glottis partly in view: where 
 class PlacementParams:
     """The search's limits and effort: clearance beyond the scope's radius [mm], the
     tip's height above the glottis along the centerline [mm], the largest angle of
-    the axis from the centerline [deg], heights tried, the cheap estimate's size and
-    seed, finalists, rolls of the finalists [deg], the confirming run's size, workers."""
+    the axis from the centerline [deg], the cheap estimate's size and seed (the
+    finalists' estimates: FINALIST_FACTOR times the configurations, twice the rays, the
+    next seed), finalists, the confirming run's size, workers."""
 
     margin_mm: float = 0.5
     above_mm: tuple[float, float] = (10.0, 40.0)
     max_tilt_deg: float = 30.0
-    heights: int = 7
     estimate_configs: int = 1_000
     estimate_rays: int = 100
     finalists: int = 3
@@ -107,9 +108,15 @@ class PlacementParams:
             raise ParameterError(f"--above-glottis-mm {lo:g},{hi:g} is not allowed: need 0 <= MIN <= MAX <= 100 mm")
         if not (math.isfinite(self.max_tilt_deg) and 0.0 <= self.max_tilt_deg <= 60.0):
             raise ParameterError(f"--max-tilt-deg {self.max_tilt_deg!r} is not allowed: must be in [0, 60] deg")
-        if not 1 <= self.workers <= 64:
-            raise ParameterError(f"--workers {self.workers!r} is not allowed: must be in [1, 64]")
+        check_workers(self.workers)  # one per core at most: each holds a scene of 0.3-0.6 GB
         CoverageParams(configs=self.estimate_configs, rays=self.estimate_rays, seed=self.seed)  # checks them
+        try:  # the finalists' estimates, checked now rather than minutes into the search
+            CoverageParams(configs=FINALIST_FACTOR * self.estimate_configs, rays=2 * self.estimate_rays,
+                           seed=self.seed + 1)
+        except ParameterError:
+            raise ParameterError(f"--estimate-configs {self.estimate_configs} with --seed {self.seed} is not "
+                                 f"allowed: the finalists run {FINALIST_FACTOR} times the configurations and "
+                                 "twice the rays on the next seed, past the coverage run's limits") from None
         CoverageParams(configs=self.confirm_configs, rays=self.confirm_rays, seed=self.seed)
 
 
@@ -169,11 +176,6 @@ class PlacementResult:
     existing_note: str = ""
     kept_existing: bool = False
     glottis_view: str = "its interior point"
-
-
-def _tip_offset(design: EndoscopeDesign) -> float:
-    """How far the tip face sits behind the entry point at zero advance [m] (4.46 mm)."""
-    return design.base_offset - design.bending_length - design.tip_length
 
 
 def _perpendicular(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -240,23 +242,6 @@ class PoseGeometry:
         ring = section_points(self.anatomy.tissue, self.axis.glottis_point, self.axis.tangents[g], GLOTTIS_POINTS,
                               GLOTTIS_FRACTION)
         self.targets = np.concatenate([self.axis.glottis_point[None], ring])
-
-    def camera(self, pose: Pose) -> np.ndarray:
-        """4x4 camera pose at the start (the pose's curvature and roll, zero advance)."""
-        kinematics = EndoscopeKinematics(base_pose(pose.entry, pose.toward, self.design), self.design)
-        return kinematics.camera(kinematics.tip(np.array([pose.start])))[0]
-
-    def glottis_view(self, pose: Pose) -> tuple[bool, float]:
-        """Whether the camera sees the glottis (cone, range, no wall between) and its
-        angle from the camera axis [rad]."""
-        camera = self.camera(pose)
-        position, view = camera[:3, 3], camera[:3, 2]
-        target = self.axis.glottis_point
-        v = target - position
-        angle = float(np.arccos(np.clip(v @ view / max(np.linalg.norm(v), 1e-12), -1.0, 1.0)))
-        seen = visible_from(self.rays, position, target[None], np.array([-1]), view, self.design.camera_fov, 0.0,
-                            self.design.camera_far)
-        return bool(seen[0]), angle
 
     def existing_pose(self, entry: np.ndarray, direction: np.ndarray, q: np.ndarray,
                       params: PlacementParams) -> tuple[Pose | None, str]:

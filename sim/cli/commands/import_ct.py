@@ -20,9 +20,16 @@ def cmd_import_ct(args: argparse.Namespace) -> int:
     from larynx_sim.models.anatomy.loader import load_anatomy
     from larynx_sim.models.ct.anatomy_folder import ImportParams, import_airway, write_anatomy_folder
     from larynx_sim.models.files.atomic_files import check_output_folder, staged_folder
+    from larynx_sim.models.files.provenance import versions
 
+    if args.label_value is not None and args.label is None:
+        from larynx_sim.models.errors import ParameterError
+
+        raise ParameterError(f"--label-value {args.label_value} is not allowed without --label FILE (it names the "
+                             "label of air in that segmentation)")
     params = ImportParams(threshold_hu=args.threshold_hu, seed_mm=_seed(args.seed_mm), label=args.label,
-                          label_value=args.label_value, edge_mm=args.edge_mm, crop_below_mm=args.crop_below_mm,
+                          label_value=0 if args.label_value is None else args.label_value, edge_mm=args.edge_mm,
+                          crop_below_mm=args.crop_below_mm,
                           crop_above_mm=args.crop_above_mm, series=args.series)
     out = check_output_folder(args.out)
     start = time.perf_counter()
@@ -40,7 +47,8 @@ def cmd_import_ct(args: argparse.Namespace) -> int:
                 "scored_area_cm2": round(float(imported.cropped.face_areas.sum()) * 1e4, 3),
                 "centerline_mm": round(float(axis.arc[-1]) * 1e3, 1),
                 "glottis_mm": [round(float(x), 2) for x in axis.glottis_point * 1e3],
-                "glottis_area_mm2": round(axis.glottis_area * 1e6, 1), "wall_s": round(wall_s, 2)}
+                "glottis_area_mm2": round(axis.glottis_area * 1e6, 1), "wall_s": round(wall_s, 2),
+                "versions": versions()}
     if args.json:
         print_json(document)
         return 0
@@ -76,7 +84,7 @@ def register(subparsers) -> None:
                    help="air below this, in [-1024, 3071] HU (default: from the scan's histogram)")
     p.add_argument("--seed-mm", metavar="X,Y,Z", help="a point in the airway, RAS [mm]: picks its air component")
     p.add_argument("--label", metavar="FILE", help="an existing segmentation on the CT's grid instead of a threshold")
-    p.add_argument("--label-value", type=int, default=0, metavar="V",
+    p.add_argument("--label-value", type=int, default=None, metavar="V",
                    help="the label of air in --label (default 0: the lab's maps are 1 = tissue, 0 = air)")
     p.add_argument("--edge-mm", type=float, default=1.0, metavar="MM",
                    help="target edge of the surface's triangles after decimation (default 1.0, in [0.2, 5])")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 from pathlib import Path
 import sys
@@ -60,12 +61,13 @@ def _placement_table(result, how_axis: str, params, wall_s: float) -> dict:
             "start_penetration_mm": round(result.penetration * 1e3, 3),
             "poses_tried": result.candidates, "poses_clean": result.feasible,
             "estimates": len(estimates), "estimate_configs": params.estimate_configs,
-            "estimate_rays": params.estimate_rays, "best_estimate_cm2": round(best, 3) if best else "none",
+            "estimate_rays": params.estimate_rays,
+            "best_estimate_cm2": round(best, 3) if best is not None else "none",
             "existing_pose": result.existing_note, "kept_existing_pose": result.kept_existing,
             "contenders": contenders,
             "steerable_paper_cm2": round(result.confirmed_cm2, 3),
             "confirm": f"{params.confirm_configs} x {params.confirm_rays}, seed {params.seed}",
-            "seconds": round(wall_s, 1)}
+            "wall_s": round(wall_s, 1)}
 
 
 def cmd_place(args: argparse.Namespace) -> int:
@@ -73,6 +75,8 @@ def cmd_place(args: argparse.Namespace) -> int:
     from larynx_sim.models.anatomy.phantom import PHANTOM_NAMES
     from larynx_sim.models.errors import InputFileError, ParameterError
     from larynx_sim.models.files.atomic_files import atomic_write_bytes, atomic_write_text, check_output_file
+    from larynx_sim.models.files.input_files import read_text
+    from larynx_sim.models.files.provenance import versions
     from larynx_sim.sim.planning.anatomy_pose import anatomy_axis, rewrite_pose
     from larynx_sim.sim.planning.placement import PlacementParams, place_endoscope
 
@@ -103,8 +107,13 @@ def cmd_place(args: argparse.Namespace) -> int:
                 raise InputFileError(f"--anatomy '{args.anatomy}' is not an anatomy folder (anatomy.toml and "
                                      "tissue.stl or tissue_cropped.stl) nor a built-in phantom")
         target = Path(args.out) if args.out else folder / TOML_NAME
+        if target.name != TOML_NAME:  # a folder's pose file has this name: any other would be read by nothing
+            raise ParameterError(f"--out {args.out!r} is not allowed: it must be a file named {TOML_NAME} "
+                                 "(the meshes go beside it, making the folder every command reads)")
         check_output_file(target)
         anatomy = load_anatomy(str(folder))
+        if phantom:  # named as the user named it, not after the scratch folder
+            anatomy = dataclasses.replace(anatomy, name=args.anatomy)
         axis, how_axis = anatomy_axis(anatomy, folder, superior)
         bar = None
         if not args.quiet and not args.json and sys.stderr.isatty():
@@ -119,7 +128,7 @@ def cmd_place(args: argparse.Namespace) -> int:
         wall_s = time.perf_counter() - start
         pose = result.pose
         table = _placement_table(result, how_axis, params, wall_s)
-        text = rewrite_pose((folder / TOML_NAME).read_text(encoding="utf-8"), pose.entry * 1e3, pose.toward * 1e3,
+        text = rewrite_pose(read_text(folder / TOML_NAME, "anatomy file"), pose.entry * 1e3, pose.toward * 1e3,
                             pose.start, table, "before `larynx-sim place`:")
         if target.resolve().parent != folder:
             for name in (TISSUE_NAME, SCORED_NAME):
@@ -129,11 +138,11 @@ def cmd_place(args: argparse.Namespace) -> int:
     document = {"anatomy": args.anatomy, "out": str(target),
                 "entry_point_mm": [round(float(x), 3) for x in pose.entry * 1e3],
                 "tip_base_mm": [round(float(x), 3) for x in pose.toward * 1e3],
-                "initial_configuration": list(pose.start), **table}
+                "initial_configuration": list(pose.start), **table, "versions": versions()}
     if args.json:
         print_json(document)
         return 0
-    print(f"{anatomy.name}: airway axis {how_axis}; glottis at "
+    print(f"{args.anatomy if phantom else anatomy.name}: airway axis {how_axis}; glottis at "
           f"{[round(float(x), 2) for x in axis.glottis_point * 1e3]} mm, {axis.glottis_area * 1e6:.1f} mm2")
     print(f"searched {result.candidates} poses, {result.feasible} clean (>= {params.margin_mm:g} mm) with the "
           f"glottis in view; {table['estimates']} coverage estimates; the anatomy's own pose: "

@@ -60,3 +60,10 @@ def test_bad_input_gets_one_line_and_exit_2(tmp_path, capsys, case):
         scan = write_image(tmp_path / "coarse.nrrd", neck, spacing=(2.5, 2.5, 3.0))
         _fails(capsys, ["import-ct", str(scan), "--out", out], "too coarse")
     assert not (tmp_path / "out").exists()  # nothing half-written
+
+
+def test_a_label_value_without_a_label_is_refused(tmp_path, capsys):
+    assert main(["import-ct", str(tmp_path / "scan.nrrd"), "--out", str(tmp_path / "out"), "--label-value", "1"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--label-value 1 is not allowed without --label" in err
+    assert not (tmp_path / "out").exists()

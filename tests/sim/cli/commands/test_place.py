@@ -37,7 +37,13 @@ def test_bad_flags_get_one_line(tmp_path, capsys):
                          "--margin-mm"),
                         (["place", "--anatomy", "phantom-1", "--out", str(tmp_path / "a.toml"), "--above-glottis-mm",
                           "40,10"], "--above-glottis-mm"),
-                        (["place", "--anatomy", str(tmp_path / "none")], "not an anatomy folder")):
+                        (["place", "--anatomy", str(tmp_path / "none")], "not an anatomy folder"),
+                        (["place", "--anatomy", "phantom-1", "--out", str(tmp_path / "pose.toml")],
+                         "must be a file named anatomy.toml"),
+                        (["place", "--anatomy", "phantom-1", "--out", str(tmp_path / "anatomy.toml"),
+                          "--estimate-configs", "300000"], "the finalists run 4 times the configurations"),
+                        (["place", "--anatomy", "phantom-1", "--out", str(tmp_path / "anatomy.toml"), "--workers",
+                          "100000"], "one worker per core")):
         assert main(argv) == 2
         err = capsys.readouterr().err
         assert err.count("\n") == 1 and match in err, err

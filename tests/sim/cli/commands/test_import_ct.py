@@ -22,7 +22,8 @@ def test_a_synthetic_neck_imports_and_the_folder_is_written(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("case", ["not_an_image", "two_d", "mixed_series", "no_air", "outside_air_only",
-                                  "threshold", "seed_outside", "seed_not_air", "coarse"])
+                                  "threshold", "seed_outside", "seed_not_air", "coarse",
+                                  "label_value_alone"])
 def test_bad_input_gets_one_line_and_exit_2(tmp_path, capsys, case):
     out = str(tmp_path / "out")
     neck = neck_voxels()
@@ -59,11 +60,9 @@ def test_bad_input_gets_one_line_and_exit_2(tmp_path, capsys, case):
     elif case == "coarse":
         scan = write_image(tmp_path / "coarse.nrrd", neck, spacing=(2.5, 2.5, 3.0))
         _fails(capsys, ["import-ct", str(scan), "--out", out], "too coarse")
+    elif case == "label_value_alone":
+        scan = write_image(tmp_path / "neck.nrrd", neck)
+        _fails(capsys, ["import-ct", str(scan), "--out", out, "--label-value", "1"],
+               "--label-value 1 is not allowed without --label")
     assert not (tmp_path / "out").exists()  # nothing half-written
 
-
-def test_a_label_value_without_a_label_is_refused(tmp_path, capsys):
-    assert main(["import-ct", str(tmp_path / "scan.nrrd"), "--out", str(tmp_path / "out"), "--label-value", "1"]) == 2
-    err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "--label-value 1 is not allowed without --label" in err
-    assert not (tmp_path / "out").exists()
